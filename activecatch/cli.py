@@ -1,0 +1,71 @@
+"""The ``activecatch`` command line.
+
+Every sub-command takes explicit seeds and an output folder. Bad arguments
+get a one-line error on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse prints usage + exits 2; keep it to one line
+        raise CliError(f"{self.prog}: {message}")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}")
+    return value
+
+
+def _out_dir(text: str) -> Path:
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"--out {text!r} exists and is not a folder")
+    return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="activecatch", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
+
+    toss = sub.add_parser("toss", help="simulate one seeded toss with the arm at home and the eyes still")
+    toss.add_argument("--seed", type=_seed, default=0, help="toss seed (non-negative integer)")
+    toss.add_argument("--out", type=_out_dir, default=Path("out/toss"), help="output folder")
+    toss.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+    except CliError as err:
+        print(str(err), file=sys.stderr)
+        return 2
+    if args.command == "toss":
+        from activecatch.experiments import toss
+
+        summary = toss.run(args.seed, args.out, video=not args.no_video)
+        print(json.dumps({k: summary[k] for k in (
+            "seed", "release_point_wam", "release_velocity_wam", "flight_time_to_closest_approach")}, indent=2))
+        print(f"wrote {args.out}/summary.json" + ("" if args.no_video else f", {args.out}/toss.mp4") +
+              f", {args.out}/path.png")
+        return 0
+    return 2  # unreachable: argparse requires a command
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,296 @@
+"""A seeded model of a person tossing the ball under-hand (chapter 5, 4.2.1).
+
+The thesis's tosses came "from random locations approximately 1.5-2.5 meters
+distant from the base of the WAM" (5), under-hand, taking about 0.5 s to reach
+the hand (5, 5.3.1). The toss trigger of 4.2.1 keys on the thrower's
+back-swing, so the ball here is carried by a moving hand through a back-swing
+and a forward swing before it is released, and the hand follows through.
+
+The distribution (every draw from one ``numpy.random.Generator``):
+
+* thrower: distance ``r ~ U(1.5, 2.5)`` m from the WAM base axis, azimuth
+  ``U(-35, 35)`` deg about world +x (where the eyes look, Fig. 2-1);
+* release: ``r`` and azimuth as above, height ``N(1.0, 0.05)`` m above the
+  floor (waist height), clipped to [0.85, 1.15];
+* aim: the person aims at a point of the arm's catchable region (4.4.1) to be
+  reached ``T ~ U(0.45, 0.60)`` s after release: radius ``U(0.35, 0.75)`` m from
+  the base axis, azimuth within +/-60 deg of the thrower's, height
+  ``U(-0.20, 0.40)`` m in the WAM frame; the person's aim allows for air drag
+  (a practised thrower), not for spin;
+* execution spread: speed x ``(1 + N(0, 0.02))``, direction turned by
+  ``N(0, 1 deg)`` in azimuth and elevation;
+* spin: back-spin ``U(0, 15)`` rad/s about the horizontal axis across the
+  throw plus ``N(0, 3)`` rad/s on each axis;
+* swing: hold ``U(0.3, 0.6)`` s, back-swing to ``U(-55, -35)`` deg in ``U(0.35, 0.5)`` s,
+  a forward swing of constant angular acceleration that reaches the release
+  angle (the release velocity's elevation) at the release angular rate
+  ``|v| / L``, then a 35 deg follow-through. Arm length (shoulder to ball
+  centre) ``L = 0.66`` m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from activecatch.config import DEFAULT, BallModel, RoomLayout
+
+
+@dataclass(frozen=True)
+class ThrowerParams:
+    distance_range: tuple[float, float] = (1.5, 2.5)  # (5)
+    azimuth_range_deg: tuple[float, float] = (-35.0, 35.0)
+    release_height_mean: float = 1.0  # waist height (choose)
+    release_height_sd: float = 0.05
+    release_height_clip: tuple[float, float] = (0.85, 1.15)
+    flight_time_range: tuple[float, float] = (0.45, 0.60)  # ~0.5 s flight (5.1, 5.3.1)
+    target_radius_range: tuple[float, float] = (0.35, 0.75)  # inside the 0.25-1.0 m shell (4.4.1)
+    target_azimuth_offset_deg: float = 60.0
+    target_height_range_wam: tuple[float, float] = (-0.20, 0.40)
+    speed_sd: float = 0.02  # relative
+    direction_sd_deg: float = 1.0
+    backspin_range: tuple[float, float] = (0.0, 15.0)  # rad/s
+    spin_sd: float = 3.0  # rad/s per axis
+    arm_length: float = 0.66  # shoulder to ball centre
+    hold_range: tuple[float, float] = (0.3, 0.6)
+    backswing_angle_range_deg: tuple[float, float] = (-55.0, -35.0)
+    backswing_time_range: tuple[float, float] = (0.35, 0.5)
+    follow_through_deg: float = 35.0
+
+
+@dataclass(frozen=True)
+class Toss:
+    """One toss, fully determined by its seed. Positions in the world frame."""
+
+    seed: int
+    t_release: float  # s from the start of the simulation
+    p_release: np.ndarray  # ball centre at release (world)
+    v_release: np.ndarray  # ball velocity at release (world)
+    omega_release: np.ndarray  # ball angular velocity at release (world)
+    p_aim: np.ndarray  # the point the thrower aimed at (world)
+    t_aim: float  # flight time to the aim point
+    shoulder: np.ndarray  # centre of the arm's swing (world)
+    swing_dir: np.ndarray  # unit horizontal throw direction
+    phi_back: float  # back-swing angle (rad, from hanging)
+    phi_release: float
+    omega_arm_release: float  # arm angular rate at release (rad/s)
+    t_hold: float
+    t_back: float
+    t_forward: float
+    t_follow: float
+    arm_length: float
+
+    def to_json(self) -> dict:
+        out = {}
+        for k, v in asdict(self).items():
+            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    def arm_angle(self, t: float) -> tuple[float, float]:
+        """Arm angle from hanging (rad, positive forward) and its rate at time t."""
+        t1 = self.t_hold
+        t2 = t1 + self.t_back
+        t3 = t2 + self.t_forward  # == t_release
+        t4 = t3 + self.t_follow
+        if t <= t1:
+            return 0.0, 0.0
+        if t <= t2:  # quintic rest-to-rest back-swing
+            s = (t - t1) / self.t_back
+            h = 10 * s**3 - 15 * s**4 + 6 * s**5
+            hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / self.t_back
+            return self.phi_back * h, self.phi_back * hd
+        if t <= t3:  # constant angular acceleration forward swing
+            alpha = self.omega_arm_release / self.t_forward
+            tau = t - t2
+            return self.phi_back + 0.5 * alpha * tau**2, alpha * tau
+        if t <= t4:  # constant deceleration follow-through
+            decel = self.omega_arm_release / self.t_follow
+            tau = t - t3
+            return (
+                self.phi_release + self.omega_arm_release * tau - 0.5 * decel * tau**2,
+                self.omega_arm_release - decel * tau,
+            )
+        return self.phi_release + 0.5 * self.omega_arm_release * self.t_follow, 0.0
+
+    def hand(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity of the ball centre while held at time t (world)."""
+        phi, phid = self.arm_angle(t)
+        u, z = self.swing_dir, np.array([0.0, 0.0, 1.0])
+        L = self.arm_length
+        p = self.shoulder + L * (math.sin(phi) * u - math.cos(phi) * z)
+        v = L * phid * (math.cos(phi) * u + math.sin(phi) * z)
+        return p, v
+
+    def arm_quat(self, t: float) -> np.ndarray:
+        """Orientation (w, x, y, z) of the thrower's arm body: its -z axis points
+        from the shoulder to the hand."""
+        phi, _ = self.arm_angle(t)
+        n = np.cross(self.swing_dir, [0.0, 0.0, 1.0])
+        n /= np.linalg.norm(n)
+        return np.concatenate([[math.cos(phi / 2)], math.sin(phi / 2) * n])
+
+
+def drag_constant(ball: BallModel = DEFAULT.ball) -> float:
+    """k in a = g - k |v| v for quadratic drag, 1/m."""
+    area = math.pi * ball.radius**2
+    return 0.5 * ball.air_density * ball.drag_coefficient * area / ball.mass
+
+
+def fly_with_drag(p0, v0, duration: float, k: float, dt: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
+    """Ball state after ``duration`` under gravity and quadratic drag (RK4)."""
+    g = DEFAULT_GRAVITY
+    p = np.array(p0, dtype=float)
+    v = np.array(v0, dtype=float)
+
+    def acc(vel):
+        return g - k * np.linalg.norm(vel) * vel
+
+    n = max(1, int(round(duration / dt)))
+    h = duration / n
+    for _ in range(n):
+        k1v, k1p = acc(v), v
+        k2v, k2p = acc(v + 0.5 * h * k1v), v + 0.5 * h * k1v
+        k3v, k3p = acc(v + 0.5 * h * k2v), v + 0.5 * h * k2v
+        k4v, k4p = acc(v + h * k3v), v + h * k3v
+        p = p + h / 6 * (k1p + 2 * k2p + 2 * k3p + k4p)
+        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return p, v
+
+
+DEFAULT_GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+def aim_with_drag(p0, p_target, duration: float, k: float, iterations: int = 5) -> np.ndarray:
+    """Release velocity that reaches ``p_target`` after ``duration`` with drag
+    (shooting on the drag-free solution)."""
+    p0 = np.asarray(p0, float)
+    p_target = np.asarray(p_target, float)
+    v = (p_target - p0) / duration - 0.5 * DEFAULT_GRAVITY * duration
+    for _ in range(iterations):
+        p_end, _ = fly_with_drag(p0, v, duration, k)
+        v = v + (p_target - p_end) / duration
+    return v
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    return (
+        v * math.cos(angle)
+        + np.cross(axis, v) * math.sin(angle)
+        + axis * np.dot(axis, v) * (1 - math.cos(angle))
+    )
+
+
+def sample_toss(
+    seed: int,
+    params: ThrowerParams = ThrowerParams(),
+    room: RoomLayout = DEFAULT.room,
+    ball: BallModel = DEFAULT.ball,
+    dt: float = DEFAULT.rates.physics_dt,
+) -> Toss:
+    """Draw one toss from the documented distribution."""
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    rng = np.random.default_rng(seed)
+    P = params
+    r = rng.uniform(*P.distance_range)
+    az = math.radians(rng.uniform(*P.azimuth_range_deg))
+    z_rel = float(np.clip(rng.normal(P.release_height_mean, P.release_height_sd), *P.release_height_clip))
+    p_release = np.array([r * math.cos(az), r * math.sin(az), z_rel])
+
+    T = rng.uniform(*P.flight_time_range)
+    rho = rng.uniform(*P.target_radius_range)
+    az_t = az + math.radians(rng.uniform(-P.target_azimuth_offset_deg, P.target_azimuth_offset_deg))
+    z_t = room.wam_base_height + rng.uniform(*P.target_height_range_wam)
+    p_aim = np.array([rho * math.cos(az_t), rho * math.sin(az_t), z_t])
+
+    k = drag_constant(ball)
+    v = aim_with_drag(p_release, p_aim, T, k)
+    # execution spread: speed and direction
+    speed = np.linalg.norm(v) * (1.0 + rng.normal(0.0, P.speed_sd))
+    d = v / np.linalg.norm(v)
+    d = _rotate(d, np.array([0.0, 0.0, 1.0]), math.radians(rng.normal(0.0, P.direction_sd_deg)))
+    horiz = np.array([d[0], d[1], 0.0])
+    across = np.cross(horiz, [0.0, 0.0, 1.0])
+    d = _rotate(d, across, math.radians(rng.normal(0.0, P.direction_sd_deg)))
+    v_release = speed * d
+
+    u = np.array([v_release[0], v_release[1], 0.0])
+    u /= np.linalg.norm(u)
+    backspin_axis = np.cross(u, [0.0, 0.0, 1.0])
+    omega = rng.uniform(*P.backspin_range) * backspin_axis + rng.normal(0.0, P.spin_sd, 3)
+
+    L = P.arm_length
+    phi_r = math.atan2(v_release[2], math.hypot(v_release[0], v_release[1]))
+    w = speed / L
+    shoulder = p_release - L * (math.sin(phi_r) * u - math.cos(phi_r) * np.array([0.0, 0.0, 1.0]))
+    phi_b = math.radians(rng.uniform(*P.backswing_angle_range_deg))
+    t_hold = rng.uniform(*P.hold_range)
+    t_back = rng.uniform(*P.backswing_time_range)
+    t_forward = 2.0 * (phi_r - phi_b) / w
+    # release on a physics tick, so the twin releases exactly this state
+    t_release = math.ceil((t_hold + t_back + t_forward) / dt) * dt
+    t_hold = t_release - t_back - t_forward
+    t_follow = 2.0 * math.radians(P.follow_through_deg) / w
+
+    return Toss(
+        seed=int(seed),
+        t_release=float(t_release),
+        p_release=p_release,
+        v_release=v_release,
+        omega_release=omega,
+        p_aim=p_aim,
+        t_aim=float(T),
+        shoulder=shoulder,
+        swing_dir=u,
+        phi_back=phi_b,
+        phi_release=phi_r,
+        omega_arm_release=w,
+        t_hold=float(t_hold),
+        t_back=float(t_back),
+        t_forward=float(t_forward),
+        t_follow=float(t_follow),
+        arm_length=L,
+    )
+
+
+class ThrowerActor:
+    """Moves the thrower's mocap bodies and carries the ball until release."""
+
+    #: the tossing shoulder in the thrower body's frame (scene.xml)
+    SHOULDER_IN_BODY = np.array([0.0, -0.2, 1.42])
+
+    def __init__(self, toss: Toss, index):
+        self.toss = toss
+        self.ix = index
+        self.released = False
+        yaw = math.atan2(toss.swing_dir[1], toss.swing_dir[0])
+        self._body_quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        c, s = math.cos(yaw), math.sin(yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self._body_pos = toss.shoulder - R @ self.SHOULDER_IN_BODY
+
+    def apply(self, data, t: float) -> None:
+        """Set the thrower's pose for time ``t`` and, before release, the ball's state."""
+        toss, ix = self.toss, self.ix
+        data.mocap_pos[ix.thrower_mocap] = self._body_pos
+        data.mocap_quat[ix.thrower_mocap] = self._body_quat
+        data.mocap_pos[ix.thrower_arm_mocap] = toss.shoulder
+        data.mocap_quat[ix.thrower_arm_mocap] = toss.arm_quat(t)
+        if self.released:
+            return
+        qa, va = ix.ball_qpos, ix.ball_qvel
+        if t + 1e-12 >= toss.t_release:
+            data.qpos[qa : qa + 3] = toss.p_release
+            data.qpos[qa + 3 : qa + 7] = (1.0, 0.0, 0.0, 0.0)
+            data.qvel[va : va + 3] = toss.v_release
+            data.qvel[va + 3 : va + 6] = toss.omega_release  # body frame = world at identity
+            self.released = True
+            return
+        p, v = toss.hand(t)
+        data.qpos[qa : qa + 3] = p
+        data.qpos[qa + 3 : qa + 7] = (1.0, 0.0, 0.0, 0.0)
+        data.qvel[va : va + 3] = v
+        data.qvel[va + 3 : va + 6] = 0.0

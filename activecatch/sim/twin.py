@@ -1,0 +1,181 @@
+"""The digital twin: the MuJoCo lab behind the hardware interfaces.
+
+``Twin`` owns the model and data, steps the physics one servo period at a
+time, carries the ball in the thrower's hand until release, and exposes the
+arm, hand, gimbals and cameras as the devices of ``activecatch.hw``: joint
+sensors that quantise like the hardware (12-bit resolvers on the WAM's motors
+seen through the cable reductions, 2.1.1; optical encoders on the FEGs and
+Talon) and velocity estimates made from those quantised positions, torque
+commands saturated at the motors' limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from activecatch.config import DEFAULT, Config
+from activecatch.hw.interfaces import JointState
+from activecatch.sim.runtime import MultiRateLoop
+from activecatch.sim.scene import NAMES, SceneIndex, load_model
+from activecatch.sim.thrower import ThrowerActor, Toss
+
+#: WAM joint angles of the ready pose used between catches (choose): the upper
+#: arm leans toward the thrower, the forearm points up with the hand open above it.
+WAM_HOME = np.array([0.0, -1.3, 0.0, 1.6])
+#: The "vertical zero position" of 4.8: the arm straight up.
+WAM_ZERO = np.zeros(4)
+TALON_OPEN = np.array([0.0, math.radians(70.0), math.radians(70.0)])
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """How one group of joints is sensed."""
+
+    resolution: np.ndarray  # rad per count at the joint
+    velocity_cutoff_hz: float = 100.0  # choose: first-order filter on differenced positions
+
+
+class TwinJointDevice:
+    """A group of the twin's joints seen through its sensors and motors."""
+
+    def __init__(self, twin: "Twin", joint_names, qpos_idx, qvel_idx, ctrl_idx, sensor: SensorModel):
+        self._twin = twin
+        self.joint_names = tuple(joint_names)
+        self._qpos = np.asarray(qpos_idx)
+        self._qvel = np.asarray(qvel_idx)
+        self._ctrl = np.asarray(ctrl_idx)
+        m = twin.model
+        self.torque_limit = np.abs(m.actuator_ctrlrange[self._ctrl, 1]).copy()
+        self._sensor = sensor
+        self._q_meas = self._quantise(twin.data.qpos[self._qpos])
+        self._qd_est = np.zeros(len(self._qpos))
+        dt = twin.dt
+        wc = 2 * math.pi * sensor.velocity_cutoff_hz
+        self._beta = math.exp(-wc * dt)
+        self._t = twin.time
+
+    def _quantise(self, q: np.ndarray) -> np.ndarray:
+        res = self._sensor.resolution
+        return np.round(q / res) * res
+
+    def _sample(self, dt: float) -> None:
+        """Called by the twin after every physics step (the I/O rate)."""
+        q_new = self._quantise(self._twin.data.qpos[self._qpos])
+        raw = (q_new - self._q_meas) / dt
+        self._qd_est = self._beta * self._qd_est + (1 - self._beta) * raw
+        self._q_meas = q_new
+        self._t = self._twin.time
+
+    def reset_sensors(self) -> None:
+        self._q_meas = self._quantise(self._twin.data.qpos[self._qpos])
+        self._qd_est = np.zeros(len(self._qpos))
+        self._t = self._twin.time
+
+    def read(self) -> JointState:
+        return JointState(self._t, self._q_meas.copy(), self._qd_est.copy())
+
+    def command(self, tau) -> None:
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (len(self._ctrl),):
+            raise ValueError(f"expected {len(self._ctrl)} torques for {self.joint_names}, got shape {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise ValueError(f"non-finite torque command for {self.joint_names}")
+        self._twin.data.ctrl[self._ctrl] = np.clip(tau, -self.torque_limit, self.torque_limit)
+
+    # ground truth for experiments and tests (not for the control stack)
+    def true_q(self) -> np.ndarray:
+        return self._twin.data.qpos[self._qpos].copy()
+
+    def set_q(self, q) -> None:
+        """Place the joints (initial conditions), at rest."""
+        self._twin.data.qpos[self._qpos] = q
+        self._twin.data.qvel[self._qvel] = 0.0
+        mujoco.mj_forward(self._twin.model, self._twin.data)
+        self.reset_sensors()
+
+
+class Twin:
+    """The lab in MuJoCo, one physics step per low-level servo period (2.2)."""
+
+    def __init__(self, config: Config = DEFAULT, model: mujoco.MjModel | None = None):
+        self.config = config
+        self.model = model if model is not None else load_model()
+        expected_dt = config.rates.physics_dt
+        if abs(self.model.opt.timestep - expected_dt) > 1e-12:
+            raise ValueError(f"scene timestep {self.model.opt.timestep} s differs from the servo period {expected_dt} s")
+        self.data = mujoco.MjData(self.model)
+        self.ix = SceneIndex(self.model)
+        self.thrower: ThrowerActor | None = None
+        self.loop = MultiRateLoop(self.step_physics, config.rates)
+        ix = self.ix
+        wam_res = np.array(config.wam.joint_resolution)
+        enc = np.full(2, config.feg.encoder_resolution)
+        self.arm = TwinJointDevice(self, NAMES.wam_joints, ix.wam_qpos, ix.wam_qvel, ix.wam_ctrl, SensorModel(wam_res))
+        self.hand = TwinJointDevice(
+            self, NAMES.talon_joints, ix.talon_qpos, ix.talon_qvel, ix.talon_ctrl,
+            SensorModel(np.full(3, config.feg.encoder_resolution)),
+        )
+        self.gimbals = tuple(
+            TwinJointDevice(self, NAMES.feg_joints[i], ix.feg_qpos[i], ix.feg_qvel[i], ix.feg_ctrl[i], SensorModel(enc))
+            for i in range(2)
+        )
+        self._devices = (self.arm, self.hand, *self.gimbals)
+        self.reset()
+
+    @property
+    def dt(self) -> float:
+        return self.model.opt.timestep
+
+    @property
+    def time(self) -> float:
+        return self.data.time
+
+    def reset(self, wam_q=WAM_HOME, talon_q=TALON_OPEN) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.ix.wam_qpos] = wam_q
+        self.data.qpos[self.ix.talon_qpos] = talon_q
+        if self.thrower is not None:
+            self.thrower.released = False
+            self.thrower.apply(self.data, 0.0)
+        mujoco.mj_forward(self.model, self.data)
+        for dev in self._devices:
+            dev.reset_sensors()
+        self.loop.tick = 0
+
+    def set_toss(self, toss: Toss) -> None:
+        """Put the ball in the thrower's hand for this toss (time restarts at 0)."""
+        self.thrower = ThrowerActor(toss, self.ix)
+        self.thrower.apply(self.data, self.time)
+        mujoco.mj_forward(self.model, self.data)
+
+    def step_physics(self) -> None:
+        """Advance one physics step (one 2 kHz servo period)."""
+        if self.thrower is not None:
+            self.thrower.apply(self.data, self.data.time)
+        mujoco.mj_step(self.model, self.data)
+        dt = self.dt
+        for dev in self._devices:
+            dev._sample(dt)
+
+    # ground truth, for experiments, logging and tests
+    def ball_position(self) -> np.ndarray:
+        qa = self.ix.ball_qpos
+        return self.data.qpos[qa : qa + 3].copy()
+
+    def ball_velocity(self) -> np.ndarray:
+        va = self.ix.ball_qvel
+        return self.data.qvel[va : va + 3].copy()
+
+    def world_to_wam(self, p_world) -> np.ndarray:
+        return np.asarray(p_world, float) - self.config.room.p_world_wam
+
+    def world_to_feg(self, p_world) -> np.ndarray:
+        room = self.config.room
+        return room.R_world_feg.T @ (np.asarray(p_world, float) - room.p_world_feg)
+
+    def endpoint_world(self) -> np.ndarray:
+        return self.data.site_xpos[self.ix.wam_endpoint_site].copy()
