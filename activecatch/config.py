@@ -47,14 +47,14 @@ class CameraModel:
     The board digitises one interlaced field (half of the CCD's lines) at about
     256 columns (2.3), so images are 256 x 240. The 50 mm lens gives about
     +/-5 degrees horizontally (2.1.2). The 4:3 CCD sampled 256 x 240 has pixels
-    1.25 times taller than wide, so the vertical focal length in pixels is
+    1.25 times wider than tall, so the vertical focal length in pixels is
     1.25 times the horizontal one.
     """
 
     width: int = 256
     height: int = 240
     half_fov_x_rad: float = math.radians(5.0)
-    pixel_aspect: float = (4.0 / 3.0) * 240.0 / 256.0  # pixel height / width
+    pixel_aspect: float = (4.0 / 3.0) * 240.0 / 256.0  # pixel width / height
 
     @property
     def fx(self) -> float:
