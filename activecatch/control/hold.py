@@ -56,4 +56,4 @@ class JointHold:
 #: 40-50 rad/s closed-loop bandwidth on the big joints.
 WAM_HOLD_GAINS = dict(kp=[400.0, 400.0, 100.0, 60.0], kd=[15.0, 15.0, 3.0, 2.0], ki=[800.0, 800.0, 200.0, 120.0])
 FEG_HOLD_GAINS = dict(kp=[2.0, 2.0], kd=[0.06, 0.05], ki=[4.0, 4.0])
-TALON_HOLD_GAINS = dict(kp=[2.0, 0.8, 0.8], kd=[0.06, 0.02, 0.02], ki=0.0)
+TALON_HOLD_GAINS = dict(kp=[8.0, 0.8, 0.8], kd=[0.15, 0.02, 0.02], ki=0.0)
