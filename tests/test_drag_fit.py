@@ -1,0 +1,209 @@
+"""DragFit: drag-aware path prediction (the "improved" policy; not in the thesis)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares
+
+from activecatch.config import BallModel
+from activecatch.estimation.drag_fit import DragFit, drag_constant, simulate_drag
+from activecatch.estimation.parabolic import ParabolicFit
+
+K = drag_constant()
+G = 9.81
+# a Table 5.1-like toss (5.2): state at the first sample, WAM frame
+P0 = np.array([1.378, 0.911, 0.428])
+V0 = np.array([-1.928, -1.587, 2.335])
+DT = 1 / 60
+
+
+def exact_path(p0, v0, k, times):
+    """High-accuracy reference independent of the RK4 under test."""
+
+    def f(_, y):
+        v = y[3:]
+        return np.concatenate([v, -k * np.linalg.norm(v) * v - [0.0, 0.0, G]])
+
+    sol = solve_ivp(f, (0.0, times[-1]), np.concatenate([p0, v0]), t_eval=times, method="DOP853", rtol=1e-12, atol=1e-13)
+    return sol.y[:3].T, sol.y[3:].T
+
+
+def feed(fit, t, Z):
+    for ti, zi in zip(t, Z):
+        fit.update(ti, zi)
+    return fit
+
+
+def test_drag_constant_from_ball_model():
+    b = BallModel()
+    expected = 0.5 * b.air_density * b.drag_coefficient * math.pi * b.radius**2 / b.mass
+    assert drag_constant() == pytest.approx(expected, rel=1e-15)
+    assert drag_constant() == pytest.approx(0.01752, rel=1e-3)  # 6.5 cm, 57 g, C_d 0.5
+
+
+def test_simulate_drag_against_exact_integration():
+    times = np.linspace(0.0, 0.9, 10)
+    P, V = simulate_drag(P0, V0, times, K)
+    Pe, Ve = exact_path(P0, V0, K, times)
+    np.testing.assert_allclose(P, Pe, atol=1e-9)
+    np.testing.assert_allclose(V, Ve, atol=1e-9)
+    # no drag: RK4 is exact on the parabola
+    P, V = simulate_drag(P0, V0, times, 0.0)
+    np.testing.assert_allclose(P, P0 + np.outer(times, V0) - np.outer(0.5 * G * times**2, [0, 0, 1]), atol=1e-12)
+
+
+def test_noiseless_recovery_and_prediction():
+    t = np.arange(25) * DT
+    t_q = t[-1] + 0.5
+    Pe, Ve = exact_path(P0, V0, K, np.append(t, t_q))
+    fit = feed(DragFit(), 7.0 + t, Pe[:-1])
+    p0, v0 = fit.initial_state
+    np.testing.assert_allclose(p0, P0, atol=1e-7)
+    np.testing.assert_allclose(v0, V0, atol=1e-6)
+    pos, vel = fit.predict(7.0 + t_q)
+    np.testing.assert_allclose(pos, Pe[-1], atol=1e-6)
+    np.testing.assert_allclose(vel, Ve[-1], atol=1e-5)
+    # the same data through the parabola (drag not modelled) miss by centimetres
+    par = feed(ParabolicFit(), 7.0 + t, Pe[:-1])
+    assert np.linalg.norm(par.predict(7.0 + t_q)[0] - Pe[-1]) > 0.02
+    no_drag = feed(DragFit(k=0.0), 7.0 + t, Pe[:-1])
+    assert np.linalg.norm(no_drag.predict(7.0 + t_q)[0] - Pe[-1]) > 0.02
+
+
+def test_noisy_tosses_drag_predictor_beats_parabola_half_a_second_ahead():
+    rng = np.random.default_rng(422)
+    err_drag, err_par = [], []
+    for _ in range(12):
+        p0 = P0 + rng.normal(0.0, 0.05, 3)
+        v0 = V0 + rng.normal(0.0, 0.2, 3)
+        n = int(rng.integers(15, 31))  # the thesis fits over 20-40 points (5.3.1)
+        t = np.arange(n) * DT
+        t_q = t[-1] + 0.5
+        Pe, _ = exact_path(p0, v0, K, np.append(t, t_q))
+        Z = Pe[:-1] + rng.normal(0.0, 0.003, (n, 3))
+        err_drag.append(np.linalg.norm(feed(DragFit(), t, Z).predict(t_q)[0] - Pe[-1]))
+        err_par.append(np.linalg.norm(feed(ParabolicFit(), t, Z).predict(t_q)[0] - Pe[-1]))
+    assert np.mean(err_drag) < 0.3 * np.mean(err_par)
+    assert np.median(err_drag) < 0.02  # within the hand's ~13 mm tolerance scale
+
+
+@pytest.mark.parametrize("estimate_k", [False, True])
+def test_matches_nonlinear_least_squares(estimate_k):
+    rng = np.random.default_rng(9)
+    t = np.arange(30) * DT
+    k_true = 0.04
+    Pe, _ = exact_path(P0, V0, k_true, t)
+    Z = Pe + rng.normal(0.0, 0.002, Pe.shape)
+
+    def residual(x):
+        k = x[6] if estimate_k else k_true
+        return (simulate_drag(x[:3], x[3:6], t, k)[0] - Z).ravel()
+
+    x_start = np.concatenate([P0, V0, [k_true]] if estimate_k else [P0, V0]) + 0.01
+    sol = least_squares(residual, x_start, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    kw = dict(k=k_true, estimate_k=estimate_k, min_points_k=15)
+    # always re-linearised: converged Gauss-Newton, the same optimum
+    exact = feed(DragFit(relinearize_dv=0.0, relinearize_dk=0.0, **kw), t, Z)
+    # default: linearised between re-linearisations, off by far less than the noise
+    fast = feed(DragFit(**kw), t, Z)
+    for fit, tol_p, tol_v in ((exact, 1e-8, 1e-7), (fast, 2e-5, 1e-4)):
+        p0, v0 = fit.initial_state
+        np.testing.assert_allclose(p0, sol.x[:3], atol=tol_p)
+        np.testing.assert_allclose(v0, sol.x[3:6], atol=tol_v)
+        assert fit.k == pytest.approx(sol.x[6] if estimate_k else k_true, abs=10 * tol_v)
+    np.testing.assert_allclose(fast.predict(t[-1] + 0.5)[0], exact.predict(t[-1] + 0.5)[0], atol=1e-4)
+
+
+def test_estimates_k_on_clean_data():
+    t = np.arange(40) * DT
+    for k_true in (0.01, 0.05):
+        Pe, _ = exact_path(P0, V0, k_true, t)
+        fit = DragFit(k=0.02, estimate_k=True)
+        for i, (ti, zi) in enumerate(zip(t, Pe)):
+            fit.update(ti, zi)
+            if i + 1 < fit.min_points_k:
+                assert fit.k == 0.02  # held at the nominal value until enough points
+        assert fit.k == pytest.approx(k_true, rel=1e-3)
+
+
+def test_k_kept_within_bounds():
+    t = np.arange(30) * DT
+    # data with *negative* drag (speeding up) would pull k below 0
+    Pe, _ = exact_path(P0, V0, -0.05, t)
+    fit = feed(DragFit(estimate_k=True, min_points_k=10), t, Pe)
+    assert fit.k == 0.0
+
+
+def test_few_points_fall_back_to_parabola():
+    t = np.arange(3) * DT
+    Pe, _ = exact_path(P0, V0, K, t)
+    fit, par = DragFit(), ParabolicFit()
+    for i in range(2):
+        fit.update(t[i], Pe[i])
+        par.update(t[i], Pe[i])
+        for tq in (0.1, np.array([0.0, 0.3])):
+            for a, b in zip(fit.predict(tq), par.predict(tq)):
+                np.testing.assert_array_equal(a, b)
+    fit.update(t[2], Pe[2])  # from 3 points: the drag model
+    assert not np.array_equal(fit.predict(0.5)[0], par.predict(0.5)[0])
+
+
+def test_predict_any_order_and_backward():
+    t = np.arange(20) * DT
+    tq = np.array([0.9, 0.0, 0.1, t[-1], 0.55, -0.05])
+    Pe, Ve = exact_path(P0, V0, K, np.append(t, 0.9))
+    fit = feed(DragFit(), t, Pe[:-1])
+    pos, vel = fit.predict(tq)
+    assert pos.shape == vel.shape == (6, 3)
+    for i, ti in enumerate(tq):
+        p1, v1 = fit.predict(ti)
+        np.testing.assert_allclose(pos[i], p1, atol=1e-12)
+        np.testing.assert_allclose(vel[i], v1, atol=1e-12)
+    # backward to the samples and forward to 0.9 s agree with the true path
+    np.testing.assert_allclose(pos[[1, 2, 3]], [Pe[0], Pe[6], Pe[19]], atol=1e-6)
+    np.testing.assert_allclose(pos[0], Pe[-1], atol=1e-6)
+    np.testing.assert_allclose(vel[0], Ve[-1], atol=1e-5)
+
+
+def test_deterministic():
+    rng = np.random.default_rng(1)
+    t = 3.0 + np.arange(25) * DT
+    Z = exact_path(P0, V0, K, t - 3.0)[0] + rng.normal(0, 0.003, (25, 3))
+    a = feed(DragFit(estimate_k=True), t, Z).predict(np.array([3.5, 4.0]))
+    b = feed(DragFit(estimate_k=True), t, Z).predict(np.array([3.5, 4.0]))
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_reset():
+    t = np.arange(10) * DT
+    Pe, _ = exact_path(P0, V0, K, t)
+    fit = feed(DragFit(), t, Pe)
+    fit.reset()
+    assert fit.n_points == 0 and fit.parabolic.n_points == 0
+    with pytest.raises(ValueError):
+        fit.predict(0.0)
+    feed(fit, t - 5.0, Pe)  # earlier stamps accepted after a reset
+    np.testing.assert_allclose(fit.initial_state[1], V0, atol=1e-6)
+
+
+def test_bad_input():
+    fit = DragFit()
+    with pytest.raises(ValueError):
+        fit.predict(0.0)
+    with pytest.raises(ValueError):
+        _ = fit.initial_state
+    fit.update(0.0, P0)
+    for t, p in [(0.0, P0), (0.1, P0[:2]), (0.1, [0.0, np.nan, 0.0]), (np.inf, P0)]:
+        with pytest.raises(ValueError):
+            fit.update(t, p)
+    assert fit.n_points == 1
+    with pytest.raises(ValueError):
+        fit.predict(np.zeros((2, 2)))
+    for kw in (dict(k=-0.1), dict(step=0.0), dict(min_points=1), dict(min_points_k=2)):
+        with pytest.raises(ValueError):
+            DragFit(**kw)
