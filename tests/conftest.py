@@ -1,0 +1,5 @@
+"""Test-wide settings: headless rendering before anything imports MuJoCo."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")

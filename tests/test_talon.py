@@ -1,0 +1,91 @@
+"""The Talon in the twin: its speeds, and grasps decided by contact physics."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from activecatch.control.hold import WAM_HOLD_GAINS, JointHold
+from activecatch.control.talon_servo import TalonServo
+from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
+
+
+def rig(talon_q=TALON_OPEN):
+    twin = Twin()
+    twin.reset(WAM_HOME, talon_q)
+    servo = TalonServo(twin.hand)
+    arm = JointHold(twin.arm, WAM_HOME, **WAM_HOLD_GAINS)
+    twin.loop.add_block("servo", twin.config.rates.servo_hz, servo.update)
+    twin.loop.add_block("arm", twin.config.rates.arm_control_hz, arm.update)
+    centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
+    return twin, servo, arm, centre
+
+
+def put_ball(twin, p, v=(0, 0, 0)):
+    qa, va = twin.ix.ball_qpos, twin.ix.ball_qvel
+    twin.data.qpos[qa : qa + 3] = p
+    twin.data.qpos[qa + 3 : qa + 7] = (1, 0, 0, 0)
+    twin.data.qvel[va : va + 6] = 0
+    twin.data.qvel[va : va + 3] = v
+    mujoco.mj_forward(twin.model, twin.data)
+
+
+def test_fingers_close_in_about_a_third_of_a_second():
+    twin, servo, _, _ = rig()
+    twin.loop.run_until(0.1)
+    servo.close(twin.time)
+    t0, closed_at = twin.time, None
+    while twin.time < t0 + 0.6:
+        twin.loop.step()
+        if closed_at is None and np.all(twin.hand.true_q()[1:] <= math.radians(2)):
+            closed_at = twin.time - t0
+    assert closed_at == pytest.approx(0.33, abs=0.04)  # 2.1.3
+
+
+def test_forearm_turns_180_degrees_in_under_0_3_s():
+    twin, servo, _, _ = rig()
+    servo.set_forearm(math.pi / 2)
+    twin.loop.run_until(0.5)
+    servo.set_forearm(-math.pi / 2)
+    t0 = twin.time
+    while twin.hand.true_q()[0] > -math.pi / 2 + math.radians(1.5):
+        twin.loop.step()
+        assert twin.time - t0 < 0.3, "the forearm should turn 180 deg in under 0.3 s (2.1.3)"
+
+
+def test_closed_hand_holds_the_ball_through_a_swing():
+    twin, servo, arm, centre = rig()
+    put_ball(twin, twin.data.site_xpos[centre].copy())
+    twin.loop.run_until(0.25)
+    servo.close(twin.time)
+    twin.loop.run_until(0.75)
+    t0, q0 = twin.time, WAM_HOME.copy()
+    dist = []
+    while twin.time < t0 + 1.0:
+        s = min(1.0, (twin.time - t0) / 0.6)
+        arm.q_d = q0 + (10 * s**3 - 15 * s**4 + 6 * s**5) * np.array([1.0, 0.6, 0.8, -0.8])
+        twin.loop.step()
+        dist.append(np.linalg.norm(twin.ball_position() - twin.data.site_xpos[centre]))
+    # the ball moved ~1 m with the hand and never left it
+    assert max(dist) < 0.04
+    assert twin.ball_position()[2] > 0.5
+
+
+def test_ball_arriving_at_closed_fingers_bounces_off():
+    """A late close: the fingers are shut when the ball arrives, so it is not caught."""
+    twin, servo, _, centre = rig()
+    servo.close(0.0)
+    twin.loop.run_until(0.5)
+    c = twin.data.site_xpos[centre].copy()
+    put_ball(twin, c + np.array([0.25, 0.0, 0.0]), v=(-3.0, 0.0, 0.0))
+    twin.loop.run_until(twin.time + 0.6)
+    assert np.linalg.norm(twin.ball_position() - twin.data.site_xpos[centre]) > 0.15
+
+
+def test_open_hand_without_closing_does_not_hold():
+    twin, _, arm, centre = rig()
+    c = twin.data.site_xpos[centre].copy()
+    put_ball(twin, c + np.array([0.0, 0.3, 0.0]), v=(0.0, -3.0, 0.0))  # passes across the open hand
+    twin.loop.run_until(0.6)
+    assert np.linalg.norm(twin.ball_position() - twin.data.site_xpos[centre]) > 0.15
