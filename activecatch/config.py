@@ -7,10 +7,13 @@ or "choose" where the thesis gives none and the project picked a value
 
 Frames used across the project:
 
-* ``world``: on the floor (z = 0) straight below the WAM base, axes parallel
-  to the WAM base frame. z up.
+* ``world``: on the floor (z = 0) straight below the WAM base; x points
+  from the arm toward the thrower's side of the room (where the eyes look), z up.
 * ``wam``: DH frame 0 of Table B.1, at the shoulder (the intersection of
-  joints 1 and 2). x points toward the thrower's side of the room.
+  joints 1 and 2), z up. It is turned half a turn about z from the world, so
+  the thrower stands on the WAM frame's -x side: with Table B.1's signs and
+  Barrett's joint ranges (J4 -0.9...3.1 rad) the arm reaches out toward -x,
+  fingers first, in mid-range postures (see models/README.md).
 * ``feg``: origin at the mid-point of the stereo baseline, x along the
   baseline toward camera 1, y forward (the cameras' line of sight at home),
   z up (Fig. 3-7, ERRATA on eqs. 3.20-3.25).
@@ -89,10 +92,30 @@ class RoomLayout:
     ceiling_height: float = 2.60  # choose: room ceiling above the rafter
     thrower_distance_range: tuple[float, float] = (1.5, 2.5)  # from the WAM base (5)
 
+    # choose: yaw of the WAM base frame in the world (see the module docstring)
+    wam_yaw: float = math.pi
+
     @property
     def p_world_wam(self) -> np.ndarray:
         """Position of the WAM base frame in the world frame."""
         return np.array([0.0, 0.0, self.wam_base_height])
+
+    @property
+    def R_world_wam(self) -> np.ndarray:
+        """Rotation of the WAM base frame in the world (a yaw about z)."""
+        c, s = math.cos(self.wam_yaw), math.sin(self.wam_yaw)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def world_to_wam(self, p_world) -> np.ndarray:
+        """Points (..., 3) from the world frame to the WAM base frame."""
+        return (np.asarray(p_world, float) - self.p_world_wam) @ self.R_world_wam
+
+    def wam_to_world(self, p_wam) -> np.ndarray:
+        return np.asarray(p_wam, float) @ self.R_world_wam.T + self.p_world_wam
+
+    def world_to_feg(self, p_world) -> np.ndarray:
+        """Points (..., 3) from the world frame to the FEG frame."""
+        return (np.asarray(p_world, float) - self.p_world_feg) @ self.R_world_feg
 
     @property
     def p_world_feg(self) -> np.ndarray:

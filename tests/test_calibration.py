@@ -128,8 +128,10 @@ def _observe(cams, pts, rng=None, angle_noise=0.0, point_noise=0.0):
 
 def test_nominal_layout_sees_the_workspace():
     cam = direct.nominal_calibration(1)
-    np.testing.assert_allclose(cam.p_wam_center, [-0.91, -D, 1.53])
-    t, p = cam.aim(np.array([0.5, 0.0, 0.0]))
+    # camera 1 is 0.91 m behind the base and at world y = -D; the WAM frame is
+    # yawed half a turn from the world (config.RoomLayout.wam_yaw)
+    np.testing.assert_allclose(cam.p_wam_center, [0.91, D, 1.53], atol=1e-12)
+    t, p = cam.aim(np.array([-0.5, 0.0, 0.0]))
     assert t < 0 and abs(p) < math.radians(45)  # looks down; pans inward within range
 
 

@@ -8,14 +8,17 @@ import pytest
 
 from activecatch.control.hold import WAM_HOLD_GAINS, JointHold
 from activecatch.control.talon_servo import TalonServo
-from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
+from activecatch.sim.twin import TALON_OPEN, Twin
+
+#: upper arm leaning away from the thrower, forearm vertical: the open hand points up
+HAND_UP = np.array([0.0, -1.3, 0.0, 1.6])
 
 
 def rig(talon_q=TALON_OPEN):
     twin = Twin()
-    twin.reset(WAM_HOME, talon_q)
+    twin.reset(HAND_UP, talon_q)
     servo = TalonServo(twin.hand)
-    arm = JointHold(twin.arm, WAM_HOME, **WAM_HOLD_GAINS)
+    arm = JointHold(twin.arm, HAND_UP, **WAM_HOLD_GAINS)
     twin.loop.add_block("servo", twin.config.rates.servo_hz, servo.update)
     twin.loop.add_block("arm", twin.config.rates.arm_control_hz, arm.update)
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
@@ -60,7 +63,7 @@ def test_closed_hand_holds_the_ball_through_a_swing():
     twin.loop.run_until(0.25)
     servo.close(twin.time)
     twin.loop.run_until(0.75)
-    t0, q0 = twin.time, WAM_HOME.copy()
+    t0, q0 = twin.time, HAND_UP.copy()
     dist = []
     while twin.time < t0 + 1.0:
         s = min(1.0, (twin.time - t0) / 0.6)

@@ -84,6 +84,8 @@ def test_summary_fields_and_release_time_on_the_grid():
     for key in ("release_point_wam", "release_velocity_wam", "flight_time_to_closest_approach"):
         assert key in s
     assert s["release_point_wam"][2] == pytest.approx(rec.toss.p_release[2] - DEFAULT.room.wam_base_height)
+    # the thrower stands on the WAM frame's -x side (config.RoomLayout.wam_yaw)
+    assert s["release_point_wam"][0] < -1.0
     assert 0.3 < s["flight_time_to_closest_approach"] < 1.2
     assert abs(rec.toss.t_release / DEFAULT.rates.physics_dt - round(rec.toss.t_release / DEFAULT.rates.physics_dt)) < 1e-6
     # after release the ball moves freely: its first logged state after release is the release state

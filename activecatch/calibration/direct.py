@@ -106,11 +106,11 @@ class CameraCalibration:
 def nominal_calibration(camera: int, layout: RoomLayout = DEFAULT.room) -> CameraCalibration:
     """The pose the room layout implies: gimbal bases parallel to the FEG frame (3.2.1, config.RoomLayout).
 
-    The WAM base frame's axes are parallel to the world's (config), so
-    R_wam_feg = R_world_feg and p_wam_feg = p_world_feg - p_world_wam.
+    R_wam_feg = R_world_wam^T R_world_feg and p_wam_feg is the FEG origin in
+    the WAM frame.
     """
-    R = layout.R_world_feg
-    p_wam_feg = layout.p_world_feg - layout.p_world_wam
+    R = layout.R_world_wam.T @ layout.R_world_feg
+    p_wam_feg = layout.world_to_wam(layout.p_world_feg)
     c = p_wam_feg + R @ gimbal.rotation_center(camera, layout.half_baseline)
     return CameraCalibration(camera, R.copy(), c)
 

@@ -112,7 +112,7 @@ def summarise(record: TossRecord, twin_room=None) -> dict:
 
     room = twin_room or DEFAULT.room
     toss = record.toss
-    p_wam = record.p_ball_world - room.p_world_wam
+    p_wam = room.world_to_wam(record.p_ball_world)
     after = record.after_release()
     # the flight: from release until the ball first comes down to the floor
     flight = after & (record.p_ball_world[:, 2] > DEFAULT.ball.radius + 0.005)
@@ -123,12 +123,12 @@ def summarise(record: TossRecord, twin_room=None) -> dict:
     return {
         "seed": toss.seed,
         "release_time": toss.t_release,
-        "release_point_wam": (toss.p_release - room.p_world_wam).tolist(),
-        "release_velocity_wam": toss.v_release.tolist(),  # WAM axes are parallel to the world's
+        "release_point_wam": room.world_to_wam(toss.p_release).tolist(),
+        "release_velocity_wam": (toss.v_release @ room.R_world_wam).tolist(),
         "release_speed": float(np.linalg.norm(toss.v_release)),
         "release_spin_world": toss.omega_release.tolist(),
         "release_distance_from_base": float(math.hypot(*toss.p_release[:2])),
-        "aim_point_wam": (toss.p_aim - room.p_world_wam).tolist(),
+        "aim_point_wam": room.world_to_wam(toss.p_aim).tolist(),
         "aim_flight_time": toss.t_aim,
         "flight_time_to_closest_approach": t_ca - toss.t_release,
         "closest_approach_distance": d_ca,
@@ -137,8 +137,9 @@ def summarise(record: TossRecord, twin_room=None) -> dict:
             float(record.t[end] - toss.t_release) if len(first_landing) else None
         ),
         "eyes_q_feg": record.q_feg.tolist(),
-        "frames": {"world": "floor below the WAM base, axes of the WAM base frame",
-                   "wam": "DH frame 0 of Table B.1", "units": "SI"},
+        "frames": {"world": "floor below the WAM base, x toward the thrower's side, z up",
+                   "wam": "DH frame 0 of Table B.1 (yawed half a turn: the thrower is at -x)",
+                   "units": "SI"},
     }
 
 
@@ -151,7 +152,7 @@ def plot_path(record: TossRecord, path: str | Path) -> None:
     from activecatch.config import DEFAULT
 
     room = DEFAULT.room
-    p = record.p_ball_world - room.p_world_wam
+    p = room.world_to_wam(record.p_ball_world)
     t = record.t - record.toss.t_release
     fig = plt.figure(figsize=(12, 5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")

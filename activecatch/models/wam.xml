@@ -28,7 +28,8 @@
   </asset>
 
   <worldbody>
-    <body name="wam_pedestal" pos="0 0 0.60">
+    <!-- yawed half a turn: the thrower stands on the WAM frame's -x side (config.RoomLayout.wam_yaw) -->
+    <body name="wam_pedestal" pos="0 0 0.60" quat="0 0 0 1">
       <geom name="wam_pedestal_column" class="wam_visual" type="cylinder" size="0.07 0.175" pos="0 0 -0.425" material="wam_grey"/>
       <geom name="wam_pedestal_foot" class="wam_visual" type="cylinder" size="0.2 0.01" pos="0 0 -0.59" material="wam_grey"/>
       <site name="wam_base" pos="0 0 0" size="0.01" group="4"/>

@@ -23,9 +23,10 @@ from activecatch.sim.runtime import MultiRateLoop
 from activecatch.sim.scene import NAMES, SceneIndex, load_model
 from activecatch.sim.thrower import ThrowerActor, Toss
 
-#: WAM joint angles of the ready pose used between catches (choose): the upper
-#: arm leans toward the thrower, the forearm points up with the hand open above it.
-WAM_HOME = np.array([0.0, -1.3, 0.0, 1.6])
+#: WAM joint angles of the ready pose between catches (choose): the upper arm
+#: leans toward the thrower and the open hand points at the thrower, 0.6 m out
+#: and 0.3 m above the shoulder, all joints mid-range.
+WAM_HOME = np.array([0.0, 0.4, 0.0, 1.6])
 #: The "vertical zero position" of 4.8: the arm straight up.
 WAM_ZERO = np.zeros(4)
 TALON_OPEN = np.array([0.0, math.radians(70.0), math.radians(70.0)])
@@ -171,11 +172,10 @@ class Twin:
         return self.data.qvel[va : va + 3].copy()
 
     def world_to_wam(self, p_world) -> np.ndarray:
-        return np.asarray(p_world, float) - self.config.room.p_world_wam
+        return self.config.room.world_to_wam(p_world)
 
     def world_to_feg(self, p_world) -> np.ndarray:
-        room = self.config.room
-        return room.R_world_feg.T @ (np.asarray(p_world, float) - room.p_world_feg)
+        return self.config.room.world_to_feg(p_world)
 
     def endpoint_world(self) -> np.ndarray:
         return self.data.site_xpos[self.ix.wam_endpoint_site].copy()
