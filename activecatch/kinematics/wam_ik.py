@@ -15,8 +15,18 @@ thesis does not say how the real system resolved it. Here (project decision):
   gives a continuous joint path with only a slow null-space drift.
 * ``joint_velocity`` / ``joint_acceleration`` map commanded Cartesian velocity
   and acceleration with the (undamped, minimum-norm) pseudo-inverse:
-  qd = J+ v, qdd = J+ (a - Jdot qd); damping is switched on only near a
-  singularity (smallest singular value below ``singular_threshold``).
+  qd = J+ v, qdd = J+ (a - Jdot qd) (``jacobian_dot_qd`` gives Jdot qd);
+  damping is switched on only near a singularity (smallest singular value
+  below ``singular_threshold``). Their null-space component is zero, so they
+  differ from the time derivative of warm-started ``position_ik`` solutions
+  only by its slow null-space drift.
+
+Reachability with config.WamLimits: positive q2 tilts the arm toward -x and
+the elbow range [-0.9, 3.1] bends it mostly the same way, while q1 stops at
++-2.6 rad; points on the +x side (toward the thrower) are reached with q2 near
+its -2.0 limit and the upper arm rolled (e.g. (0.6, 0, 0) m gives
+q = (-0.64, -1.98, -1.08, 1.77)). From the seed q = 0 the solver reaches all
+of the catching workspace of 4.4.1 that the tests sample, around the base.
 
 All positions are in the WAM base frame (DH frame 0 of Table B.1), metres.
 """
@@ -108,14 +118,16 @@ def position_ik(
     scaled down as the error shrinks so the final convergence is Newton's),
     the step capped at ``max_step`` rad, and joints at a limit that the step
     pushes outward frozen. The null-space term acts while the error exceeds
-    0.1 mm (then plain damped Newton finishes). Fails (``success`` False, with a reason) when the
-    target is beyond the arm's reach or the iteration does not converge within
-    the joint limits.
+    0.1 mm (then plain damped Newton finishes). ``weights`` weigh the joints in
+    H. Fails (``success`` False, with a reason) when the target is beyond the
+    arm's reach or the iteration does not converge within the joint limits.
     """
     p_target = _check_vec(p_wam, 3, "p_wam")
     q = _check_vec(q_seed, 4, "q_seed")
     lo, hi = _limits_arrays(limits)
     w = _check_vec(weights, 4, "weights")
+    if not (damping > 0.0 and tol > 0.0 and max_step > 0.0 and max_iter >= 0):
+        raise ValueError("position_ik needs damping, tol, max_step > 0 and max_iter >= 0")
     q_pref = 0.5 * (lo + hi)
     scale = w / (hi - lo) ** 2
     q = np.clip(q, lo, hi)
@@ -179,23 +191,18 @@ def jacobian_dot_qd(q, qd) -> np.ndarray:
     q = _check_vec(q, 4, "q")
     qd = _check_vec(qd, 4, "qd")
     Ts = frames(q)
-    z = [T[:3, 2] for T in Ts]
-    o = [T[:3, 3] for T in Ts]
-    p = o[4] + H17 * z[4]
-    J = _cross(np.array(z[:4]), p - np.array(o[:4])).T
-    p_dot = J @ qd
-    out = np.zeros(3)
-    w = np.zeros(3)
-    o_dot = np.zeros(3)
-    for i in range(4):
-        z_dot = np.cross(w, z[i])
-        out += (np.cross(z_dot, p - o[i]) + np.cross(z[i], p_dot - o_dot)) * qd[i]
-        # Advance to frame i+1: its origin moves with the joints up to i.
-        w = w + z[i] * qd[i]
-        o_dot = sum(
-            (np.cross(z[k], o[i + 1] - o[k]) * qd[k] for k in range(i + 1)), np.zeros(3)
-        )
-    return out
+    Z = np.array([T[:3, 2] for T in Ts[:4]])
+    O = np.array([T[:3, 3] for T in Ts[:4]])
+    p = Ts[4][:3, 3] + H17 * Ts[4][:3, 2]
+    p_dot = _cross(Z, p - O).T @ qd
+    zq = Z * qd[:, None]
+    # Frame i is moved by joints k < i: w_i = sum z_k qd_k and
+    # o_i_dot = sum qd_k z_k x (o_i - o_k) = w_i x o_i - sum qd_k (z_k x o_k).
+    W = np.vstack((np.zeros(3), np.cumsum(zq[:3], axis=0)))
+    S = np.vstack((np.zeros(3), np.cumsum(_cross(zq[:3], O[:3]), axis=0)))
+    O_dot = _cross(W, O) - S
+    terms = _cross(_cross(W, Z), p - O) + _cross(Z, p_dot - O_dot)
+    return qd @ terms
 
 
 def joint_velocity(q, v_wam, *, singular_threshold: float = 1e-2) -> np.ndarray:

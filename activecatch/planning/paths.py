@@ -1,0 +1,378 @@
+"""Desired end-point paths of the WAM for catching (thesis 4.5, 4.7, 5.1).
+
+* ``SecondOrderFilterPath``: the variable-bandwidth second-order filter of
+  eqs. 4.4-4.5, used for "snatching" (4.1.1) without the velocity-matching term.
+* ``CubicPath`` / ``plan_cubic_path``: the third-order polynomial of eqs.
+  4.6-4.11 from the arm's state (p(t1), v(t1)) to the catch point
+  (p(t2), alpha v(t2)); alpha starts at 1 and is reduced until the sampled
+  path stays in the safe workspace (4.5.2, "Concerns"). Eq. 4.8 as corrected in
+  ERRATA.
+* ``clamp_acceleration``: the +/-15 m/s^2 safety limit on commanded Cartesian
+  acceleration (5.1), per axis.
+* ``PostCatchPath``: path matching and deceleration (4.7): the desired path
+  coincides with the predicted ball path for 0.05 s after the catch time, then
+  brakes to rest along the ball's direction of travel, with software force
+  fields above the floor and about the base axis.
+
+All vectors are in the WAM base frame (m, m/s, m/s^2); times are absolute (s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from activecatch.config import DEFAULT
+from activecatch.planning.catch_point import BallPath, WorkspaceLimits
+
+#: Safety limit on the commanded Cartesian acceleration, per axis (5.1).
+ACCEL_LIMIT = 15.0
+
+
+def _vec3(x, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be a finite 3-vector")
+    return a
+
+
+def clamp_acceleration(a_wam, limit: float = ACCEL_LIMIT) -> np.ndarray:
+    """Clip each axis of a commanded acceleration to +/-limit (5.1)."""
+    if not limit > 0.0:
+        raise ValueError("acceleration limit must be positive")
+    return np.clip(np.asarray(a_wam, dtype=float), -limit, limit)
+
+
+# --------------------------------------------------------------------------
+# Third-order polynomial (4.5.2)
+# --------------------------------------------------------------------------
+
+
+def cubic_coefficients(t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0):
+    """Constants (j_p, a_p, v_p, p_p) of eq. 4.6, x(t) = j t^3/6 + a t^2/2 + v t + p,
+    from eqs. 4.7-4.10 with the end velocity alpha * v2.
+
+    Eq. 4.8 as corrected in ERRATA (a parenthesis was lost):
+    a_p = 2/(t2 - t1) [ -(1/6) j_p (t2^2 + t1 t2 - 2 t1^2) + (p2 - p1)/(t2 - t1) - v1 ].
+    """
+    p1, v1, p2, v2 = (_vec3(x, n) for x, n in ((p1, "p1"), (v1, "v1"), (p2, "p2"), (v2, "v2")))
+    T = float(t2) - float(t1)
+    if not (np.isfinite(T) and T > 0.0):
+        raise ValueError("cubic path needs finite times with t2 > t1")
+    j = -6.0 / T**2 * (2.0 / T * (p2 - p1) - alpha * v2 - v1)  # eq. 4.7
+    a = 2.0 / T * (-(1.0 / 6.0) * j * (t2**2 + t1 * t2 - 2.0 * t1**2) + (p2 - p1) / T - v1)  # 4.8
+    v = v1 - a * t1 - 0.5 * j * t1**2  # eq. 4.9
+    p = p1 - v * t1 - 0.5 * a * t1**2 - (1.0 / 6.0) * j * t1**3  # eq. 4.10
+    return j, a, v, p
+
+
+@dataclass(frozen=True)
+class CubicPath:
+    """A cubic segment on [t1, t2] (eq. 4.6). Its constants are kept in the
+    local time tau = t - t1 (eqs. 4.7-4.10 applied with t1 = 0), which is
+    algebraically the same polynomial and avoids cancellation at large
+    absolute times."""
+
+    t1: float
+    t2: float
+    alpha: float
+    jerk: np.ndarray  # j_p (3,)
+    acc: np.ndarray  # a_p (3,), at tau = 0
+    vel: np.ndarray  # v_p (3,), at tau = 0
+    pos: np.ndarray  # p_p (3,), at tau = 0
+    within_workspace: bool = True  # sampled path inside the limits it was planned against
+
+    @classmethod
+    def build(cls, t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0) -> "CubicPath":
+        """From p(t1), v(t1) to p(t2), alpha v(t2) (eqs. 4.7-4.10)."""
+        if not (0.0 <= alpha <= 1.0):
+            raise ValueError("alpha must lie in [0, 1]")
+        j, a, v, p = cubic_coefficients(0.0, p1, v1, float(t2) - float(t1), p2, v2, alpha)
+        return cls(float(t1), float(t2), float(alpha), j, a, v, p)
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity, acceleration at time t (eq. 4.11).
+        Meant for t in [t1, t2]; the polynomial is evaluated as is outside."""
+        s = t - self.t1
+        acc = self.acc + self.jerk * s
+        vel = self.vel + s * (self.acc + 0.5 * self.jerk * s)
+        pos = self.pos + s * (self.vel + s * (0.5 * self.acc + self.jerk * s / 6.0))
+        return pos, vel, acc
+
+    def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised ``sample``: arrays (n, 3) for times ts (n,)."""
+        s = (np.asarray(ts, dtype=float) - self.t1)[:, None]
+        acc = self.acc + self.jerk * s
+        vel = self.vel + s * (self.acc + 0.5 * self.jerk * s)
+        pos = self.pos + s * (self.vel + s * (0.5 * self.acc + self.jerk * s / 6.0))
+        return pos, vel, acc
+
+    def max_abs_acceleration(self) -> np.ndarray:
+        """Per-axis max |acceleration| on [t1, t2]: exact, the acceleration of a
+        cubic is linear in t so the extremes are at the ends."""
+        a1 = self.acc
+        a2 = self.acc + self.jerk * (self.t2 - self.t1)
+        return np.maximum(np.abs(a1), np.abs(a2))
+
+    def respects_acceleration_limit(self, limit: float = ACCEL_LIMIT) -> bool:
+        """Whether every axis stays within +/-limit (5.1) over the segment."""
+        return bool(np.all(self.max_abs_acceleration() <= limit))
+
+    def sample_clamped(self, t: float, limit: float = ACCEL_LIMIT):
+        """``sample`` with the commanded acceleration clipped to +/-limit (online use)."""
+        p, v, a = self.sample(t)
+        return p, v, clamp_acceleration(a, limit)
+
+
+def plan_cubic_path(
+    t1: float,
+    p1,
+    v1,
+    t2: float,
+    p2,
+    v2,
+    limits: WorkspaceLimits | None = None,
+    *,
+    alpha_factor: float = 0.9,
+    alpha_floor: float = 0.1,
+    sample_dt: float = 0.005,
+) -> CubicPath:
+    """Cubic path to the catch point with the largest velocity-matching alpha
+    that keeps the sampled path in the workspace (4.5.2, "Concerns").
+
+    alpha = 1, 0.9, 0.81, ... (times ``alpha_factor``); once below
+    ``alpha_floor`` the last try is alpha = 0 (arrive at rest, pure snatch).
+    The path is sampled every ``sample_dt`` (ends included) against the outer
+    sphere, inner cylinder and floor margin of ``limits`` (not the catch
+    ceiling). If even alpha = 0 leaves the workspace (e.g. the arm starts
+    outside it) the alpha = 0 path is returned with ``within_workspace`` False.
+    """
+    limits = limits if limits is not None else WorkspaceLimits()
+    if not (0.0 < alpha_factor < 1.0) or not (0.0 < alpha_floor < 1.0) or not sample_dt > 0.0:
+        raise ValueError("need 0 < alpha_factor < 1, 0 < alpha_floor < 1, sample_dt > 0")
+    T = float(t2) - float(t1)
+    if not (np.isfinite(T) and T > 0.0):
+        raise ValueError("cubic path needs finite times with t2 > t1")
+    n = max(2, int(math.ceil(T / sample_dt)) + 1)
+    ts = np.linspace(t1, t2, n)
+    alpha = 1.0
+    while True:
+        path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
+        inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
+        if inside or alpha == 0.0:
+            return CubicPath(
+                path.t1, path.t2, path.alpha, path.jerk, path.acc, path.vel, path.pos, inside
+            )
+        alpha *= alpha_factor
+        if alpha < alpha_floor:
+            alpha = 0.0
+
+
+# --------------------------------------------------------------------------
+# Second-order filter (4.5.1)
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SecondOrderFilterParams:
+    """Gains of eqs. 4.4-4.5 (the thesis gives no values: choose).
+
+    lambda is driven toward ``lambda_high`` while the hand is within
+    ``near_distance`` of the ball, else toward ``lambda_low``, by the first-order
+    filter of eq. 4.5 whose per-step constant is f = 1 - exp(-dt / lambda_tau)
+    (the same filter at any step size dt; f = 0.095 at 200 Hz).
+    """
+
+    lambda_low: float = 6.0  # 1/s: initial error 0.5 m -> 18 m/s^2 peak before the clamp
+    lambda_high: float = 15.0  # 1/s
+    lambda_tau: float = 0.05  # s
+    near_distance: float = 0.3  # m
+    match_velocity: bool = False  # False: "snatching" (4.1.1), no x_c_dot term
+    accel_limit: float | None = ACCEL_LIMIT  # per-axis clamp (5.1); None: no clamp
+
+    def __post_init__(self):
+        if not (0.0 < self.lambda_low <= self.lambda_high):
+            raise ValueError("need 0 < lambda_low <= lambda_high")
+        if not (self.lambda_tau > 0.0 and self.near_distance >= 0.0):
+            raise ValueError("lambda_tau must be positive, near_distance non-negative")
+
+
+class SecondOrderFilterPath:
+    """Desired path from the second-order filter, eq. 4.4 per axis:
+
+        x_d'' = 2 lambda (x_c' - x_d') + lambda^2 (x_c - x_d),
+
+    with x_c' taken as 0 when not ``match_velocity`` (snatching: the hand
+    arrives at the catch point and waits), integrated by semi-implicit Euler
+    over each interval between ``update`` calls; lambda follows eq. 4.5.
+    """
+
+    def __init__(self, params: SecondOrderFilterParams, t0: float, p0_wam, v0_wam=(0.0, 0.0, 0.0)):
+        self.params = params
+        self.t = float(t0)
+        self.p = _vec3(p0_wam, "p0_wam").copy()
+        self.v = _vec3(v0_wam, "v0_wam").copy()
+        self.a = np.zeros(3)
+        self.lam = params.lambda_low  # eq. 4.5: starts at lambda_low
+
+    def update(self, t: float, p_c_wam, v_c_wam, hand_ball_distance: float):
+        """Advance to time t toward catch point p_c (velocity v_c); returns the
+        desired (p, v, a) at t."""
+        dt = float(t) - self.t
+        if not (np.isfinite(dt) and dt >= 0.0):
+            raise ValueError("SecondOrderFilterPath.update needs non-decreasing finite times")
+        if not np.isfinite(hand_ball_distance) or hand_ball_distance < 0.0:
+            raise ValueError("hand_ball_distance must be finite and non-negative")
+        pc = _vec3(p_c_wam, "p_c_wam")
+        vc = _vec3(v_c_wam, "v_c_wam") if self.params.match_velocity else np.zeros(3)
+        prm = self.params
+        target = prm.lambda_high if hand_ball_distance < prm.near_distance else prm.lambda_low
+        f = 1.0 - math.exp(-dt / prm.lambda_tau)
+        self.lam += f * (target - self.lam)  # eq. 4.5
+        lam = self.lam
+        a = 2.0 * lam * (vc - self.v) + lam * lam * (pc - self.p)  # eq. 4.4
+        if prm.accel_limit is not None:
+            a = clamp_acceleration(a, prm.accel_limit)
+        self.v = self.v + a * dt
+        self.p = self.p + self.v * dt
+        self.a = a
+        self.t = float(t)
+        return self.p.copy(), self.v.copy(), a
+
+
+# --------------------------------------------------------------------------
+# Path matching and post-catch deceleration (4.7)
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PostCatchParams:
+    """Matching and deceleration (4.7). The thesis gives only the 0.05 s; the
+    rest is chosen here.
+
+    Braking: constant deceleration ``brake`` against the current velocity
+    (12 m/s^2: a 3 m/s ball stops in 0.25 s over 0.375 m, under the 15 m/s^2
+    per-axis limit). Force fields (spring + one-sided damper, active only
+    inside the field):
+
+    * floor: for z below ``floor_z + floor_field_height`` (0.30 m above the
+      foam, z_wam = -0.30), a_z += k (depth) - c min(v_z, 0);
+    * base: for horizontal radius below ``radial_field_radius`` (0.30 m, 5 cm
+      outside the inner cylinder), a_radial += k (depth) - c min(v_r, 0).
+
+    k = 150 1/s^2 and c = 25 1/s (damping ratio ~1) stop a 2 m/s approach
+    within ~5 cm of the field boundary when not saturated. The fields are
+    clipped per axis to ``accel_limit``, the brake is added and the total
+    clipped again: where that is not enough (far, fast,
+    low catches) the desired path enters the floor, as 4.7 reports of the
+    real arm.
+    """
+
+    match_duration: float = 0.05  # s (4.7)
+    brake: float = 12.0  # m/s^2
+    accel_limit: float = ACCEL_LIMIT  # per axis (5.1)
+    floor_z: float = -DEFAULT.room.wam_base_height  # foam floor in the WAM frame
+    floor_field_height: float = 0.30  # m above the floor
+    floor_stiffness: float = 150.0  # 1/s^2
+    floor_damping: float = 25.0  # 1/s
+    radial_field_radius: float = 0.30  # m from the base axis
+    radial_stiffness: float = 150.0  # 1/s^2
+    radial_damping: float = 25.0  # 1/s
+    dt: float = 0.001  # s: internal integration step
+
+    def __post_init__(self):
+        if self.match_duration < 0.0 or not self.brake > 0.0 or not self.dt > 0.0:
+            raise ValueError("need match_duration >= 0, brake > 0, dt > 0")
+        if not self.accel_limit > 0.0:
+            raise ValueError("accel_limit must be positive")
+
+
+class PostCatchPath:
+    """Desired path from the catch time on (4.7).
+
+    For t <= t_catch + match_duration the desired path is the predicted ball
+    path (position, velocity and its acceleration). After that it brakes at
+    ``brake`` against its velocity, starting along the ball's direction of
+    travel at the end of matching, until at rest, plus the force fields of
+    ``PostCatchParams``. ``sample(t)`` is a deterministic function of t: the
+    braking phase is integrated with the fixed step ``params.dt`` from the end
+    of matching (results are cached, so calls with increasing t are cheap).
+    """
+
+    def __init__(self, ball_path: BallPath, t_catch: float, params: PostCatchParams | None = None):
+        if not np.isfinite(t_catch):
+            raise ValueError("t_catch must be finite")
+        self.path = ball_path
+        self.params = params if params is not None else PostCatchParams()
+        self.t_catch = float(t_catch)
+        self.t_match_end = self.t_catch + self.params.match_duration
+        p, v = ball_path.predict(self.t_match_end)
+        self._p0 = _vec3(p, "predicted position")
+        self._v0 = _vec3(v, "predicted velocity")
+        self._k = 0  # integration steps done
+        self._p = self._p0.copy()
+        self._v = self._v0.copy()
+
+    def _ball_acceleration(self, t: float) -> np.ndarray:
+        acc = getattr(self.path, "acceleration", None)
+        if callable(acc):
+            return _vec3(acc(t), "ball acceleration")
+        h = 1e-3  # central difference of the predicted velocity (exact for a parabola)
+        return (np.asarray(self.path.predict(t + h)[1]) - np.asarray(self.path.predict(t - h)[1])) / (
+            2.0 * h
+        )
+
+    def field_acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Software force fields of 4.7 at desired state (p, v)."""
+        prm = self.params
+        a = np.zeros(3)
+        z_field = prm.floor_z + prm.floor_field_height
+        if p[2] < z_field:
+            a[2] += prm.floor_stiffness * (z_field - p[2]) - prm.floor_damping * min(v[2], 0.0)
+        r = math.hypot(p[0], p[1])
+        if r < prm.radial_field_radius:
+            if r > 1e-9:
+                n = np.array([p[0], p[1], 0.0]) / r
+            else:  # on the axis: push back the way it came, else along +x
+                s = math.hypot(v[0], v[1])
+                n = np.array([-v[0], -v[1], 0.0]) / s if s > 1e-9 else np.array([1.0, 0.0, 0.0])
+            v_r = float(v @ n)
+            a += n * (prm.radial_stiffness * (prm.radial_field_radius - r) - prm.radial_damping * min(v_r, 0.0))
+        return a
+
+    def _acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        prm = self.params
+        speed = float(np.sqrt(v @ v))
+        # Clip the fields first so that the brake still acts on a hand that
+        # the floor field pushes back up (no bounce through the field).
+        a = clamp_acceleration(self.field_acceleration(p, v), prm.accel_limit)
+        if speed > 0.0:
+            # Never brake past rest within one step (no reversal, no chatter).
+            a -= v / speed * min(prm.brake, speed / prm.dt)
+        return clamp_acceleration(a, prm.accel_limit)
+
+    def _step(self, p, v, h):
+        a = self._acceleration(p, v)
+        v_new = v + a * h
+        return p + v_new * h, v_new, a
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity, acceleration at time t >= t_catch."""
+        if not np.isfinite(t):
+            raise ValueError("t must be finite")
+        if t <= self.t_match_end:
+            p, v = self.path.predict(t)
+            return _vec3(p, "predicted position"), _vec3(v, "predicted velocity"), self._ball_acceleration(t)
+        h = self.params.dt
+        k_target = int(math.floor((t - self.t_match_end) / h + 1e-9))
+        if k_target < self._k:  # going back in time: restart the integration
+            self._k, self._p, self._v = 0, self._p0.copy(), self._v0.copy()
+        while self._k < k_target:
+            self._p, self._v, _ = self._step(self._p, self._v, h)
+            self._k += 1
+        rest = (t - self.t_match_end) - self._k * h
+        if rest > 1e-12:
+            return self._step(self._p, self._v, rest)
+        return self._p.copy(), self._v.copy(), self._acceleration(self._p, self._v)

@@ -1,0 +1,277 @@
+"""Tests of the arm paths (planning/paths.py, thesis 4.5, 4.7, 5.1)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from activecatch.planning.catch_point import WorkspaceLimits, ball_path_from_constants
+from activecatch.planning.paths import (
+    ACCEL_LIMIT,
+    CubicPath,
+    PostCatchParams,
+    PostCatchPath,
+    SecondOrderFilterParams,
+    SecondOrderFilterPath,
+    clamp_acceleration,
+    cubic_coefficients,
+    plan_cubic_path,
+)
+
+LIM = WorkspaceLimits()
+vec = st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3).map(np.array)
+
+
+def poly(coeffs, t):
+    j, a, v, p = coeffs
+    return p + v * t + a * t**2 / 2 + j * t**3 / 6, v + a * t + j * t**2 / 2
+
+
+# ---------------------------------------------------------------- cubic ---
+
+
+def test_cubic_hand_computed_rest_to_rest():
+    # x = 3 t^2 - 2 t^3 on [0, 1]: a(0) = 6, jerk = -12.
+    j, a, v, p = cubic_coefficients(0.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0])
+    np.testing.assert_allclose(j, [-12, 0, 0])
+    np.testing.assert_allclose(a, [6, 0, 0])
+    np.testing.assert_allclose(v, 0.0, atol=1e-15)
+    np.testing.assert_allclose(p, 0.0, atol=1e-15)
+
+
+@settings(max_examples=50, deadline=None)
+@given(p1=vec, v1=vec, p2=vec, v2=vec, t1=st.floats(-3.0, 3.0), T=st.floats(0.1, 1.5))
+def test_corrected_eq_4_8_meets_both_ends(p1, v1, p2, v2, t1, T):
+    # Eqs. 4.7-4.10 with the ERRATA eq. 4.8 in an arbitrary time origin (t1 != 0).
+    t2 = t1 + T
+    c = cubic_coefficients(t1, p1, v1, t2, p2, v2)
+    for t, p, v in ((t1, p1, v1), (t2, p2, v2)):
+        pt, vt = poly(c, t)
+        np.testing.assert_allclose(pt, p, atol=1e-8)
+        np.testing.assert_allclose(vt, v, atol=1e-8)
+
+
+def test_misprinted_eq_4_8_fails_where_corrected_holds():
+    # The printed 4.8 reads (p2 - p1 - v1)/(t2 - t1) inside the braces; with it
+    # the end conditions are missed, so the ERRATA reading is the one that works.
+    t1, t2 = 0.4, 1.0
+    p1, v1, p2, v2 = (np.array(x, float) for x in ([0, 0, 0], [1, 0, 0], [0.5, 0.2, 0], [0, 1, 0]))
+    T = t2 - t1
+    j = -6 / T**2 * (2 / T * (p2 - p1) - v2 - v1)
+    a_bad = 2 / T * (-(1 / 6) * j * (t2**2 + t1 * t2 - 2 * t1**2) + (p2 - p1 - v1) / T)
+    v_bad = v1 - a_bad * t1 - 0.5 * j * t1**2
+    p_bad = p1 - v_bad * t1 - 0.5 * a_bad * t1**2 - j * t1**3 / 6
+    assert not np.allclose(poly((j, a_bad, v_bad, p_bad), t2)[0], p2, atol=1e-3)
+    assert np.allclose(poly(cubic_coefficients(t1, p1, v1, t2, p2, v2), t2)[0], p2)
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.6, 0.0])
+def test_cubic_path_meets_alpha_scaled_velocity(alpha):
+    t1, t2 = 1000.25, 1000.75  # large absolute times: local-time constants
+    p1, v1, p2, v2 = [0.5, -0.4, 0.1], [0.2, 0.0, -0.3], [0.3, 0.5, -0.1], [-1.9, -1.6, -2.5]
+    path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
+    p, v, _ = path.sample(t1)
+    np.testing.assert_allclose(p, p1, atol=1e-12)
+    np.testing.assert_allclose(v, v1, atol=1e-12)
+    p, v, _ = path.sample(t2)
+    np.testing.assert_allclose(p, p2, atol=1e-12)
+    np.testing.assert_allclose(v, alpha * np.array(v2), atol=1e-12)
+    # Same polynomial as eqs. 4.7-4.10 in absolute time (those constants lose
+    # ~1e-5 m to cancellation at t ~ 1000 s, hence the local time), and the
+    # samples are consistent derivatives of each other (central differences).
+    c = cubic_coefficients(t1, p1, v1, t2, p2, v2, alpha)
+    tm, h = 1000.5, 1e-4
+    np.testing.assert_allclose(path.sample(tm)[0], poly(c, tm)[0], atol=1e-4)
+    pm, pp = path.sample(tm - h), path.sample(tm + h)
+    np.testing.assert_allclose((pp[0] - pm[0]) / (2 * h), path.sample(tm)[1], atol=1e-6)
+    np.testing.assert_allclose((pp[1] - pm[1]) / (2 * h), path.sample(tm)[2], atol=1e-6)
+    P, V, A = path.sample_many([tm])
+    np.testing.assert_allclose(P[0], path.sample(tm)[0])
+
+
+def test_cubic_rejects_bad_input():
+    with pytest.raises(ValueError):
+        CubicPath.build(1.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError):
+        CubicPath.build(0.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0], alpha=1.5)
+    with pytest.raises(ValueError):
+        cubic_coefficients(0.0, [0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0])
+
+
+def test_alpha_reduction_keeps_path_inside_workspace():
+    # Catch point near the outer sphere with the ball coming in toward the
+    # base: matching its full velocity swings the path out of the sphere first.
+    t1, t2 = 0.0, 0.4
+    p1, v1 = [0.55, 0.0, 0.1], [0.0, 0.0, 0.0]
+    p2, v2 = [0.85, 0.3, 0.0], [-4.0, -1.5, -2.0]
+    full = CubicPath.build(t1, p1, v1, t2, p2, v2, 1.0)
+    ts = np.linspace(t1, t2, 200)
+    assert not np.all(LIM.contains(full.sample_many(ts)[0]))
+    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM)
+    assert path.within_workspace and 0.0 < path.alpha < 1.0
+    assert np.all(LIM.contains(path.sample_many(np.linspace(t1, t2, 400))[0]))
+    # The previous alpha of the sequence (alpha / 0.9) would leave it.
+    prev = CubicPath.build(t1, p1, v1, t2, p2, v2, min(1.0, path.alpha / 0.9))
+    assert not np.all(LIM.contains(prev.sample_many(np.linspace(t1, t2, 81))[0]))
+    np.testing.assert_allclose(path.sample(t2)[1], path.alpha * np.array(v2), atol=1e-12)
+
+
+def test_alpha_one_kept_when_inside_and_zero_flagged_when_hopeless():
+    ok = plan_cubic_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM)
+    assert ok.alpha == 1.0 and ok.within_workspace
+    # The arm starts inside the inner cylinder: no alpha helps.
+    bad = plan_cubic_path(0.0, [0.0, 0.0, 1.0], [0, 0, 0], 0.5, [0.5, 0.3, 0.0], [1, 0, 0], LIM)
+    assert bad.alpha == 0.0 and not bad.within_workspace
+
+
+def test_acceleration_limit_reported_and_clamped():
+    gentle = CubicPath.build(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.6, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5])
+    hard = CubicPath.build(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.3, [0.3, -0.4, -0.2], [-2.0, -1.5, -2.5])
+    for path in (gentle, hard):  # exact max equals a dense brute-force max
+        A = path.sample_many(np.linspace(path.t1, path.t2, 2001))[2]
+        np.testing.assert_allclose(path.max_abs_acceleration(), np.abs(A).max(axis=0), rtol=1e-9)
+    assert gentle.respects_acceleration_limit()
+    assert not hard.respects_acceleration_limit(ACCEL_LIMIT)
+    _, _, a = hard.sample_clamped(hard.t1)
+    assert np.all(np.abs(a) <= ACCEL_LIMIT) and np.any(np.abs(hard.sample(hard.t1)[2]) > ACCEL_LIMIT)
+    np.testing.assert_allclose(clamp_acceleration([20.0, -16.0, 3.0]), [15.0, -15.0, 3.0])
+    with pytest.raises(ValueError):
+        clamp_acceleration([1, 2, 3], limit=0.0)
+
+
+# ----------------------------------------------------- second-order filter ---
+
+
+def test_filter_constant_lambda_matches_critically_damped_solution():
+    lam = 8.0
+    prm = SecondOrderFilterParams(lambda_low=lam, lambda_high=lam, accel_limit=None)
+    p0, pc = np.array([0.6, -0.2, 0.3]), np.array([0.3, 0.4, -0.1])
+    f = SecondOrderFilterPath(prm, 0.0, p0)
+    dt = 2e-4
+    for k in range(1, 15001):
+        p, v, _ = f.update(k * dt, pc, np.zeros(3), 1.0)
+        if k % 1000 == 0:
+            t = k * dt  # x - x_c = e0 (1 + lam t) exp(-lam t) from rest
+            np.testing.assert_allclose(p, pc + (p0 - pc) * (1 + lam * t) * math.exp(-lam * t), atol=1e-3)
+    np.testing.assert_allclose(p, pc, atol=1e-7)  # converged after 3 s
+    np.testing.assert_allclose(v, 0.0, atol=1e-6)
+
+
+def test_filter_velocity_matching_tracks_moving_target_snatching_stops():
+    vc = np.array([-1.0, 0.5, 0.0])
+    for match in (True, False):
+        prm = SecondOrderFilterParams(lambda_low=10.0, lambda_high=10.0, match_velocity=match)
+        f = SecondOrderFilterPath(prm, 0.0, [0.5, 0.0, 0.0])
+        for k in range(1, 401):
+            t = k * 0.005
+            p, v, a = f.update(t, np.array([0.2, 0.2, 0.0]) + vc * t, vc, 1.0)
+            assert np.all(np.abs(a) <= ACCEL_LIMIT)
+        target = np.array([0.2, 0.2, 0.0]) + vc * t
+        # The target sampled at the end of each step is held over it: one step
+        # (|v_c| dt = 5.6 mm) of discretisation lead.
+        tol = 1.01 * np.linalg.norm(vc) * 0.005
+        if match:  # zero steady-state error on a constant-velocity target
+            assert np.linalg.norm(p - target) < tol
+            np.testing.assert_allclose(v, vc, atol=1e-4)
+        else:  # without the x_c' term it lags by 2 v / lambda = 0.2 |v_c|
+            assert np.linalg.norm(p - (target - 2.0 * vc / 10.0)) < tol
+
+
+def test_filter_lambda_follows_eq_4_5():
+    prm = SecondOrderFilterParams(lambda_low=5.0, lambda_high=20.0, lambda_tau=0.05, near_distance=0.3)
+    f = SecondOrderFilterPath(prm, 0.0, [0.5, 0.0, 0.0])
+    assert f.lam == 5.0
+    f.update(0.005, [0.5, 0, 0], [0, 0, 0], hand_ball_distance=1.0)
+    assert f.lam == pytest.approx(5.0)
+    fstep = 1 - math.exp(-0.005 / 0.05)
+    f.update(0.010, [0.5, 0, 0], [0, 0, 0], hand_ball_distance=0.1)
+    assert f.lam == pytest.approx(5.0 + fstep * 15.0)
+    for k in range(3, 200):
+        f.update(k * 0.005, [0.5, 0, 0], [0, 0, 0], hand_ball_distance=0.1)
+    assert f.lam == pytest.approx(20.0, abs=1e-3)
+    with pytest.raises(ValueError):
+        f.update(0.0, [0.5, 0, 0], [0, 0, 0], 0.1)  # time going back
+
+
+# --------------------------------------------------- matching, deceleration ---
+
+C_BALL = np.array([[0.0, -1.5, 1.2], [0.0, -1.0, 0.9], [-9.81, 2.0, 0.3]])
+
+
+def test_matching_coincides_with_ball_for_50_ms_then_rests_on_a_line():
+    path = ball_path_from_constants(C_BALL, 0.0)
+    t_c = 0.55
+    far = PostCatchParams(floor_field_height=-10.0, radial_field_radius=0.0)  # fields off
+    post = PostCatchPath(path, t_c, far)
+    for t in np.linspace(t_c, t_c + 0.05, 6):
+        p, v, a = post.sample(t)
+        np.testing.assert_allclose(p, path.predict(t)[0])
+        np.testing.assert_allclose(v, path.predict(t)[1])
+        np.testing.assert_allclose(a, C_BALL[:, 0])
+    p_m, v_m = path.predict(t_c + 0.05)
+    u = v_m / np.linalg.norm(v_m)
+    # Continuous position and velocity at the end of matching.
+    p, v, _ = post.sample(t_c + 0.05 + 1e-6)
+    np.testing.assert_allclose(p, p_m, atol=1e-5)
+    np.testing.assert_allclose(v, v_m, atol=2e-5)
+    s = np.linalg.norm(v_m)
+    for t in np.linspace(t_c + 0.06, t_c + 1.0, 30):
+        p, v, a = post.sample(t)
+        d = p - p_m
+        np.testing.assert_allclose(d - (d @ u) * u, 0.0, atol=1e-9)  # along the ball's direction
+        assert np.all(np.abs(a) <= ACCEL_LIMIT + 1e-12)
+    # At rest after s / brake, having gone s^2 / (2 brake) (Euler: within a step).
+    p_end, v_end, _ = post.sample(t_c + 0.05 + s / far.brake + 0.01)
+    np.testing.assert_allclose(v_end, 0.0, atol=1e-9)
+    assert (p_end - p_m) @ u == pytest.approx(s**2 / (2 * far.brake), abs=s * far.dt)
+    # Deterministic in t whatever the call order.
+    a1 = post.sample(t_c + 0.2)
+    post.sample(t_c + 0.9)
+    np.testing.assert_allclose(post.sample(t_c + 0.2)[0], a1[0])
+
+
+def test_floor_field_pushes_up_and_keeps_hand_above_floor():
+    # A low catch moving fast sideways: braking along the velocity gives only
+    # 12 * 2 / 3.2 = 7.5 m/s^2 upward and takes the hand under the floor; the
+    # field adds up to the 15 m/s^2 limit. After matching (t = 0.5):
+    # p = (0.5, 0.3, -0.38), v = (-2.5, 0, -2.0).
+    C = np.array([[0.0, -2.5, 1.75], [0.0, 0.0, 0.3], [-9.81, 2.905, -0.606125]])
+    path = ball_path_from_constants(C, 0.0)
+    t_c = 0.45
+    prm = PostCatchParams()
+    z_field = prm.floor_z + prm.floor_field_height
+    off = PostCatchPath(path, t_c, PostCatchParams(floor_field_height=-10.0))
+    on = PostCatchPath(path, t_c, prm)
+    ts = np.arange(t_c, t_c + 1.5, 0.002)
+    z_off = np.array([off.sample(t)[0][2] for t in ts])
+    z_on = np.array([on.sample(t)[0][2] for t in ts])
+    assert z_off.min() < prm.floor_z
+    assert z_on.min() > prm.floor_z
+    # Inside the field the field's z acceleration is positive.
+    for t in ts:
+        p, v, _ = on.sample(t)
+        if p[2] < z_field - 1e-6:
+            assert on.field_acceleration(p, v)[2] > 0.0
+
+
+def test_radial_field_pushes_away_from_the_base():
+    # Ball heading through the base axis at constant height.
+    C = np.array([[0.0, -2.0, 0.8], [0.0, 0.0, 0.05], [0.0, 0.0, 0.2]])
+    path = ball_path_from_constants(C, 0.0)
+    prm = PostCatchParams()
+    ts = np.arange(0.2, 1.5, 0.002)
+    post = PostCatchPath(path, 0.2, prm)  # x = 0.4 at the catch, 0.3 after matching
+    off = PostCatchPath(path, 0.2, PostCatchParams(radial_field_radius=0.0))
+    r = np.array([np.hypot(*post.sample(t)[0][:2]) for t in ts])
+    r_off = np.array([np.hypot(*off.sample(t)[0][:2]) for t in ts])
+    # The brake alone stops at x = 0.3 - 2^2 / 24, r = 0.143, and stays there.
+    assert r_off.min() == pytest.approx(np.hypot(0.3 - 4 / 24, 0.05), abs=0.003)
+    assert r.min() > r_off.min() + 0.04
+    assert r[-1] > r.min() + 0.05  # pushed back out toward the field's edge
+    p, v, _ = post.sample(0.4)
+    assert np.hypot(p[0], p[1]) < prm.radial_field_radius
+    assert post.field_acceleration(p, v)[:2] @ p[:2] > 0.0  # outward
