@@ -45,7 +45,7 @@ def simulate_mujoco(ctrl, desired, q0, T, use_step=False):
         q_d, qd_d, qdd_d = desired(t)
         tau = law(t, d.qpos.copy(), d.qvel.copy(), q_d, qd_d, qdd_d)
         errs[k], taus[k] = d.qpos - q_d, tau
-        d.ctrl[:] = tau
+        d.ctrl[:2] = tau  # the torque motors (the servo-mode actuators stay off)
         mujoco.mj_step(m, d)
     return ts, errs, taus, d
 

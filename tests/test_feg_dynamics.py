@@ -214,7 +214,7 @@ def test_forward_dynamics_matches_mujoco_and_inverts():
     for _ in range(20):
         q, qd, _ = _random_state(rng)
         tau = rng.uniform(-0.5, 0.5, 2)
-        d.qpos[:], d.qvel[:], d.ctrl[:] = q, qd, tau
+        d.qpos[:], d.qvel[:], d.ctrl[:2] = q, qd, tau  # torque motors; servo actuators off
         mujoco.mj_forward(m, d)
         qdd = fd.forward_dynamics(q, qd, tau, a)
         np.testing.assert_allclose(qdd, d.qacc, rtol=1e-9, atol=1e-9)

@@ -63,11 +63,27 @@ def test_velocity_estimate_follows_motion():
     # a free-swinging gimbal pan (no torque): the estimate tracks the true velocity
     va = twin.ix.feg_qvel[0][1]
     twin.data.qvel[va] = 2.0
-    for _ in range(200):
+    for _ in range(200):  # read at the 2 kHz servo rate, as the low-level servo does
         twin.step_physics()
+        twin.gimbals[0].read()
     true_qd = twin.data.qvel[va]
     assert twin.gimbals[0].read().qd[1] == pytest.approx(true_qd, rel=0.05)
     assert twin.gimbals[0].read().t == pytest.approx(twin.time)
+
+
+def test_servo_mode_holds_a_set_point_and_torque_mode_releases_it():
+    twin = Twin()
+    twin.reset()
+    g = twin.gimbals[0]
+    target = np.array([-0.3, 0.2])
+    g.command_servo(target, np.zeros(2), kp=[4.0, 4.0], kd=[0.08, 0.08])
+    twin.loop.run_until(0.5)
+    assert np.all(np.abs(g.true_q() - target) < 0.03)  # PD sags by m g d cos(q) / kp ~ 0.02 rad
+    g.command(np.zeros(2))  # servo off: the camera sags under its own weight
+    twin.loop.run_until(1.5)
+    assert abs(g.true_q()[0] - target[0]) > 0.1
+    with pytest.raises(ValueError):
+        twin.arm.command_servo(np.zeros(4), np.zeros(4), 1.0, 0.1)
 
 
 def test_commands_saturate_and_reject_bad_input():

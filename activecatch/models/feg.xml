@@ -16,7 +16,7 @@
 
   <default>
     <default class="feg">
-      <joint damping="0.002" frictionloss="0.004" armature="0.0001"/>
+      <joint damping="0.002" frictionloss="0.004" armature="0.0001" actuatorfrcrange="-0.5 0.5"/>
       <geom contype="0" conaffinity="0" group="1" density="0"/>
       <motor ctrlrange="-0.5 0.5" ctrllimited="true"/>
     </default>
@@ -56,8 +56,16 @@
   </worldbody>
 
   <actuator>
+    <!-- torque mode: the stack computes motor torques -->
     <motor name="tilt_motor" joint="tilt" class="feg"/>
     <motor name="pan_motor" joint="pan" class="feg"/>
+    <!-- servo mode: the 2 kHz low-level PD (2.2) on set points from the 400 Hz layer;
+         gains are set at run time (zero = off). The joints' actuatorfrcrange caps the
+         sum of motor, P and D at the motor's limit. -->
+    <position name="tilt_servo_p" joint="tilt" kp="0" ctrllimited="false"/>
+    <velocity name="tilt_servo_d" joint="tilt" kv="0" ctrllimited="false"/>
+    <position name="pan_servo_p" joint="pan" kp="0" ctrllimited="false"/>
+    <velocity name="pan_servo_d" joint="pan" kv="0" ctrllimited="false"/>
   </actuator>
 
   <sensor>

@@ -37,12 +37,22 @@ class PeriodicSchedule:
             raise ValueError("period and dt must be positive")
         if self.period < self.dt * (1 - 1e-9):
             raise ValueError(f"period {self.period} s is shorter than the physics step {self.dt} s")
+        self.next_tick = self._tick_of(self._n)
+
+    def _tick_of(self, n: int) -> int:
+        return math.ceil((n * self.period + self.offset) / self.dt - 1e-9)
+
+    def start_at(self, tick: int) -> None:
+        """Skip the firings that fall before ``tick`` (a block added mid-run)."""
+        while self.next_tick < tick:
+            self._n += 1
+            self.next_tick = self._tick_of(self._n)
 
     def due(self, tick: int) -> bool:
         """True (once per period) when the block should run at this tick."""
-        target_tick = math.ceil((self._n * self.period + self.offset) / self.dt - 1e-9)
-        if tick >= target_tick:
+        if tick >= self.next_tick:
             self._n += 1
+            self.next_tick = self._tick_of(self._n)
             return True
         return False
 
@@ -80,15 +90,18 @@ class DelayLine(Generic[T]):
 
 @dataclass
 class MultiRateLoop:
-    """Runs blocks at their rates around a physics step function.
+    """Runs blocks at their rates around the physics.
 
     At each tick the due blocks run in the order they were added (sensing and
-    control blocks first, then whatever they command is applied by the
-    physics step), then ``physics_step()`` advances the world by one ``dt``.
+    control blocks first; what they command is applied by the physics), then
+    the world advances. Between ticks where no block is due the physics is
+    advanced in one call (``advance(n)``), so a slow block costs nothing at
+    the ticks where it does not run.
     """
 
     physics_step: Callable[[], None]
     rates: Rates = field(default_factory=lambda: DEFAULT.rates)
+    advance: Callable[[int], None] | None = None
     tick: int = 0
     _blocks: list[tuple[Block, PeriodicSchedule]] = field(default_factory=list)
 
@@ -104,26 +117,45 @@ class MultiRateLoop:
         if block.rate_hz > self.rates.servo_hz * (1 + 1e-9):
             raise ValueError(f"block {block.name!r} at {block.rate_hz} Hz is faster than the physics step")
         schedule = PeriodicSchedule(1.0 / block.rate_hz, self.dt, block.offset)
-        # blocks added mid-run start at the current time
-        schedule._n = math.ceil((self.time - block.offset) * block.rate_hz - 1e-9) if self.tick else 0
+        schedule.start_at(self.tick)
         self._blocks.append((block, schedule))
         return block
 
     def add_block(self, name: str, rate_hz: float, update: Callable[[float], Any], offset: float = 0.0) -> Block:
         return self.add(Block(name, rate_hz, update, offset))
 
-    def step(self) -> None:
+    def remove(self, name: str) -> None:
+        self._blocks = [(b, s) for b, s in self._blocks if b.name != name]
+
+    def _run_due(self) -> None:
         t = self.time
         for block, schedule in self._blocks:
             if schedule.due(self.tick):
                 block.update(t)
-        self.physics_step()
-        self.tick += 1
+
+    def _advance(self, n: int) -> None:
+        if self.advance is not None:
+            self.advance(n)
+        else:
+            for _ in range(n):
+                self.physics_step()
+        self.tick += n
+
+    def step(self) -> None:
+        """Run the blocks due now, then advance one physics step."""
+        self._run_due()
+        self._advance(1)
 
     def run_until(self, t_end: float, stop: Callable[[], bool] | None = None) -> None:
-        """Step until simulated time reaches ``t_end`` (or ``stop()`` is true)."""
+        """Advance until simulated time reaches ``t_end`` (or ``stop()`` is
+        true, checked after each advance)."""
         end_tick = math.ceil(t_end / self.dt - 1e-9)
         while self.tick < end_tick:
-            self.step()
+            self._run_due()
+            nxt = end_tick
+            for _, schedule in self._blocks:
+                if schedule.next_tick < nxt:
+                    nxt = schedule.next_tick
+            self._advance(max(1, nxt - self.tick))
             if stop is not None and stop():
                 break

@@ -78,14 +78,20 @@ class SceneIndex:
         self.talon_qpos = model.jnt_qposadr[talon_j]
         self.talon_qvel = model.jnt_dofadr[talon_j]
         self.talon_ctrl = _ids(model, A, names.talon_motors)
+        self.talon_servo_p = _ids(model, A, [f"{j}_servo_p" for j in names.talon_joints])
+        self.talon_servo_d = _ids(model, A, [f"{j}_servo_d" for j in names.talon_joints])
         self.feg_qpos = []
         self.feg_qvel = []
         self.feg_ctrl = []
+        self.feg_servo_p = []
+        self.feg_servo_d = []
         for joints, motors in zip(names.feg_joints, names.feg_motors):
             j = _ids(model, J, joints)
             self.feg_qpos.append(model.jnt_qposadr[j])
             self.feg_qvel.append(model.jnt_dofadr[j])
             self.feg_ctrl.append(_ids(model, A, motors))
+            self.feg_servo_p.append(_ids(model, A, [f"{n}_servo_p" for n in joints]))
+            self.feg_servo_d.append(_ids(model, A, [f"{n}_servo_d" for n in joints]))
         ball_j = _ids(model, J, [names.ball_joint])[0]
         self.ball_qpos = model.jnt_qposadr[ball_j]  # 7: position, quaternion
         self.ball_qvel = model.jnt_dofadr[ball_j]  # 6: linear (world), angular (local)

@@ -272,6 +272,11 @@ class ThrowerActor:
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         self._body_pos = toss.shoulder - R @ self.SHOULDER_IN_BODY
 
+    def active(self, t: float) -> bool:
+        """Whether the thrower still moves (swing and follow-through) at time ``t``."""
+        toss = self.toss
+        return not self.released or t <= toss.t_release + toss.t_follow + 1e-9
+
     def apply(self, data, t: float) -> None:
         """Set the thrower's pose for time ``t`` and, before release, the ball's state."""
         toss, ix = self.toss, self.ix

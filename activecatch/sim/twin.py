@@ -41,35 +41,36 @@ class SensorModel:
 
 
 class TwinJointDevice:
-    """A group of the twin's joints seen through its sensors and motors."""
+    """A group of the twin's joints seen through its sensors and motors.
 
-    def __init__(self, twin: "Twin", joint_names, qpos_idx, qvel_idx, ctrl_idx, sensor: SensorModel):
+    Sensing is done when the stack reads, as an I/O board would sample: the
+    positions are quantised to the sensor's count and the velocity is the
+    difference of successive readings, low-passed (first order). Two
+    command modes: ``command(tau)`` sets motor torques (the stack's own
+    control law, held until the next command); ``command_servo`` hands set
+    points to the low-level PD servo that runs at every physics step (2 kHz,
+    2.2), with an optional feed-forward torque. The joint's total torque is
+    capped at the motor's limit either way.
+    """
+
+    def __init__(self, twin: "Twin", joint_names, qpos_idx, qvel_idx, ctrl_idx, sensor: SensorModel,
+                 servo_p_idx=None, servo_d_idx=None):
         self._twin = twin
         self.joint_names = tuple(joint_names)
         self._qpos = np.asarray(qpos_idx)
         self._qvel = np.asarray(qvel_idx)
         self._ctrl = np.asarray(ctrl_idx)
+        self._servo_p = None if servo_p_idx is None else np.asarray(servo_p_idx)
+        self._servo_d = None if servo_d_idx is None else np.asarray(servo_d_idx)
         m = twin.model
         self.torque_limit = np.abs(m.actuator_ctrlrange[self._ctrl, 1]).copy()
         self._sensor = sensor
-        self._q_meas = self._quantise(twin.data.qpos[self._qpos])
-        self._qd_est = np.zeros(len(self._qpos))
-        dt = twin.dt
-        wc = 2 * math.pi * sensor.velocity_cutoff_hz
-        self._beta = math.exp(-wc * dt)
-        self._t = twin.time
+        self._wc = 2 * math.pi * sensor.velocity_cutoff_hz
+        self.reset_sensors()
 
     def _quantise(self, q: np.ndarray) -> np.ndarray:
         res = self._sensor.resolution
         return np.round(q / res) * res
-
-    def _sample(self, dt: float) -> None:
-        """Called by the twin after every physics step (the I/O rate)."""
-        q_new = self._quantise(self._twin.data.qpos[self._qpos])
-        raw = (q_new - self._q_meas) / dt
-        self._qd_est = self._beta * self._qd_est + (1 - self._beta) * raw
-        self._q_meas = q_new
-        self._t = self._twin.time
 
     def reset_sensors(self) -> None:
         self._q_meas = self._quantise(self._twin.data.qpos[self._qpos])
@@ -77,19 +78,57 @@ class TwinJointDevice:
         self._t = self._twin.time
 
     def read(self) -> JointState:
+        t = self._twin.time
+        if t > self._t:
+            q_new = self._quantise(self._twin.data.qpos[self._qpos])
+            dt = t - self._t
+            raw = (q_new - self._q_meas) / dt
+            self._qd_est += (1.0 - math.exp(-self._wc * dt)) * (raw - self._qd_est)
+            self._q_meas = q_new
+            self._t = t
         return JointState(self._t, self._q_meas.copy(), self._qd_est.copy())
 
+    def _check(self, x, what: str) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (len(self._ctrl),):
+            raise ValueError(f"expected {len(self._ctrl)} {what} for {self.joint_names}, got shape {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"non-finite {what} for {self.joint_names}")
+        return x
+
     def command(self, tau) -> None:
-        tau = np.asarray(tau, dtype=float)
-        if tau.shape != (len(self._ctrl),):
-            raise ValueError(f"expected {len(self._ctrl)} torques for {self.joint_names}, got shape {tau.shape}")
-        if not np.all(np.isfinite(tau)):
-            raise ValueError(f"non-finite torque command for {self.joint_names}")
-        self._twin.data.ctrl[self._ctrl] = np.clip(tau, -self.torque_limit, self.torque_limit)
+        tau = self._check(tau, "torques")
+        d, m = self._twin.data, self._twin.model
+        d.ctrl[self._ctrl] = np.clip(tau, -self.torque_limit, self.torque_limit)
+        if self._servo_p is not None:
+            m.actuator_gainprm[self._servo_p, 0] = 0.0
+            m.actuator_biasprm[self._servo_p, 1] = 0.0
+            m.actuator_gainprm[self._servo_d, 0] = 0.0
+            m.actuator_biasprm[self._servo_d, 2] = 0.0
+
+    def command_servo(self, q_d, qd_d, kp, kd, tau_ff=None) -> None:
+        """Low-level PD at every physics step: tau = tau_ff - kp (q - q_d) - kd (qd - qd_d)."""
+        if self._servo_p is None:
+            raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
+        q_d, qd_d = self._check(q_d, "set points"), self._check(qd_d, "set-point rates")
+        kp = np.broadcast_to(np.asarray(kp, float), q_d.shape)
+        kd = np.broadcast_to(np.asarray(kd, float), q_d.shape)
+        tau_ff = np.zeros_like(q_d) if tau_ff is None else self._check(tau_ff, "torques")
+        d, m = self._twin.data, self._twin.model
+        m.actuator_gainprm[self._servo_p, 0] = kp
+        m.actuator_biasprm[self._servo_p, 1] = -kp
+        m.actuator_gainprm[self._servo_d, 0] = kd
+        m.actuator_biasprm[self._servo_d, 2] = -kd
+        d.ctrl[self._servo_p] = q_d
+        d.ctrl[self._servo_d] = qd_d
+        d.ctrl[self._ctrl] = np.clip(tau_ff, -self.torque_limit, self.torque_limit)
 
     # ground truth for experiments and tests (not for the control stack)
     def true_q(self) -> np.ndarray:
         return self._twin.data.qpos[self._qpos].copy()
+
+    def true_qd(self) -> np.ndarray:
+        return self._twin.data.qvel[self._qvel].copy()
 
     def set_q(self, q) -> None:
         """Place the joints (initial conditions), at rest."""
@@ -111,17 +150,18 @@ class Twin:
         self.data = mujoco.MjData(self.model)
         self.ix = SceneIndex(self.model)
         self.thrower: ThrowerActor | None = None
-        self.loop = MultiRateLoop(self.step_physics, config.rates)
+        self.loop = MultiRateLoop(self.step_physics, config.rates, advance=self.advance)
         ix = self.ix
         wam_res = np.array(config.wam.joint_resolution)
         enc = np.full(2, config.feg.encoder_resolution)
         self.arm = TwinJointDevice(self, NAMES.wam_joints, ix.wam_qpos, ix.wam_qvel, ix.wam_ctrl, SensorModel(wam_res))
         self.hand = TwinJointDevice(
             self, NAMES.talon_joints, ix.talon_qpos, ix.talon_qvel, ix.talon_ctrl,
-            SensorModel(np.full(3, config.feg.encoder_resolution)),
+            SensorModel(np.full(3, config.feg.encoder_resolution)), ix.talon_servo_p, ix.talon_servo_d,
         )
         self.gimbals = tuple(
-            TwinJointDevice(self, NAMES.feg_joints[i], ix.feg_qpos[i], ix.feg_qvel[i], ix.feg_ctrl[i], SensorModel(enc))
+            TwinJointDevice(self, NAMES.feg_joints[i], ix.feg_qpos[i], ix.feg_qvel[i], ix.feg_ctrl[i],
+                            SensorModel(enc), ix.feg_servo_p[i], ix.feg_servo_d[i])
             for i in range(2)
         )
         self._devices = (self.arm, self.hand, *self.gimbals)
@@ -155,12 +195,17 @@ class Twin:
 
     def step_physics(self) -> None:
         """Advance one physics step (one 2 kHz servo period)."""
-        if self.thrower is not None:
-            self.thrower.apply(self.data, self.data.time)
-        mujoco.mj_step(self.model, self.data)
-        dt = self.dt
-        for dev in self._devices:
-            dev._sample(dt)
+        self.advance(1)
+
+    def advance(self, n: int) -> None:
+        """Advance ``n`` physics steps; in one call to MuJoCo when nothing in
+        the world needs a hand between steps (the thrower's swing does)."""
+        if self.thrower is not None and self.thrower.active(self.data.time):
+            for _ in range(n):
+                self.thrower.apply(self.data, self.data.time)
+                mujoco.mj_step(self.model, self.data)
+        else:
+            mujoco.mj_step(self.model, self.data, n)
 
     # ground truth, for experiments, logging and tests
     def ball_position(self) -> np.ndarray:
