@@ -52,6 +52,22 @@ def runtime_with_servos() -> float:
     return SIM_SECONDS / (time.perf_counter() - t0)
 
 
+def runtime_with_device_servos() -> float:
+    """Eyes and hand held by the devices' low-level servo (PD in MuJoCo at every
+    step), the arm by a 200 Hz torque loop: the campaign configuration."""
+    twin = Twin()
+    twin.set_toss(sample_toss(1))
+    twin.reset(WAM_HOME, TALON_OPEN)
+    for g in twin.gimbals:
+        g.command_servo(g.read().q, np.zeros(2), FEG_HOLD_GAINS["kp"], FEG_HOLD_GAINS["kd"])
+    twin.hand.command_servo(TALON_OPEN, np.zeros(3), TALON_HOLD_GAINS["kp"], TALON_HOLD_GAINS["kd"])
+    arm = JointHold(twin.arm, WAM_HOME, **WAM_HOLD_GAINS)
+    twin.loop.add_block("arm", twin.config.rates.arm_control_hz, arm.update)
+    t0 = time.perf_counter()
+    twin.loop.run_until(SIM_SECONDS)
+    return SIM_SECONDS / (time.perf_counter() - t0)
+
+
 def runtime_bare_loop() -> float:
     """The twin's physics step with sensor sampling, no control blocks."""
     twin = Twin()
@@ -80,5 +96,6 @@ if __name__ == "__main__":
     print(f"MUJOCO_GL={os.environ['MUJOCO_GL']}, mujoco {mujoco.__version__}, numpy {np.__version__}")
     print(f"bare MuJoCo stepping of the lab (0.5 ms step):        {best_of(3, bare_physics):6.1f} x real time")
     print(f"twin step + sensor sampling, no blocks:               {best_of(3, runtime_bare_loop):6.1f} x real time")
-    print(f"twin + runtime + holding servos (7 joints at 2 kHz):  {best_of(3, runtime_with_servos):6.1f} x real time")
+    print(f"twin + runtime + Python servos (7 joints at 2 kHz):   {best_of(3, runtime_with_servos):6.1f} x real time")
+    print(f"twin + device servos + 200 Hz arm loop (campaigns):   {best_of(3, runtime_with_device_servos):6.1f} x real time")
     print(f"rendered FEG frames, 256 x 240, one camera:           {best_of(3, render_fps):6.1f} frames/s")

@@ -257,45 +257,58 @@ def sample_toss(
 
 
 class ThrowerActor:
-    """Moves the thrower's mocap bodies and carries the ball until release."""
+    """Moves the thrower's mocap bodies and carries the ball until release.
+
+    The swing is tabulated once per toss on the physics tick grid, so carrying
+    the ball costs a few array copies per step.
+    """
 
     #: the tossing shoulder in the thrower body's frame (scene.xml)
     SHOULDER_IN_BODY = np.array([0.0, -0.2, 1.42])
 
-    def __init__(self, toss: Toss, index):
+    def __init__(self, toss: Toss, index, dt: float = DEFAULT.rates.physics_dt):
         self.toss = toss
         self.ix = index
+        self.dt = dt
         self.released = False
         yaw = math.atan2(toss.swing_dir[1], toss.swing_dir[0])
         self._body_quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         c, s = math.cos(yaw), math.sin(yaw)
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         self._body_pos = toss.shoulder - R @ self.SHOULDER_IN_BODY
+        self._k_release = int(round(toss.t_release / dt))
+        self._k_end = int(math.ceil((toss.t_release + toss.t_follow) / dt)) + 1
+        ticks = np.arange(self._k_end + 1) * dt
+        self._ball_qpos = np.zeros((self._k_release + 1, 7))
+        self._ball_qvel = np.zeros((self._k_release + 1, 6))
+        for k in range(self._k_release):
+            p, v = toss.hand(ticks[k])
+            self._ball_qpos[k, :3] = p
+            self._ball_qvel[k, :3] = v
+        self._ball_qpos[:, 3] = 1.0
+        self._ball_qpos[self._k_release, :3] = toss.p_release
+        self._ball_qvel[self._k_release, :3] = toss.v_release
+        self._ball_qvel[self._k_release, 3:] = toss.omega_release  # body frame = world at identity
+        self._arm_quat = np.array([toss.arm_quat(t) for t in ticks])
+        self._arm_rest = toss.arm_quat(toss.t_release + 2 * toss.t_follow)
 
     def active(self, t: float) -> bool:
         """Whether the thrower still moves (swing and follow-through) at time ``t``."""
-        toss = self.toss
-        return not self.released or t <= toss.t_release + toss.t_follow + 1e-9
+        return not self.released or int(round(t / self.dt)) <= self._k_end
 
     def apply(self, data, t: float) -> None:
-        """Set the thrower's pose for time ``t`` and, before release, the ball's state."""
-        toss, ix = self.toss, self.ix
+        """Set the thrower's pose for time ``t`` and, up to release, the ball's state."""
+        ix = self.ix
+        k = int(round(t / self.dt))
         data.mocap_pos[ix.thrower_mocap] = self._body_pos
         data.mocap_quat[ix.thrower_mocap] = self._body_quat
-        data.mocap_pos[ix.thrower_arm_mocap] = toss.shoulder
-        data.mocap_quat[ix.thrower_arm_mocap] = toss.arm_quat(t)
+        data.mocap_pos[ix.thrower_arm_mocap] = self.toss.shoulder
+        data.mocap_quat[ix.thrower_arm_mocap] = self._arm_quat[k] if k <= self._k_end else self._arm_rest
         if self.released:
             return
+        k = min(k, self._k_release)
         qa, va = ix.ball_qpos, ix.ball_qvel
-        if t + 1e-12 >= toss.t_release:
-            data.qpos[qa : qa + 3] = toss.p_release
-            data.qpos[qa + 3 : qa + 7] = (1.0, 0.0, 0.0, 0.0)
-            data.qvel[va : va + 3] = toss.v_release
-            data.qvel[va + 3 : va + 6] = toss.omega_release  # body frame = world at identity
+        data.qpos[qa : qa + 7] = self._ball_qpos[k]
+        data.qvel[va : va + 6] = self._ball_qvel[k]
+        if k == self._k_release:
             self.released = True
-            return
-        p, v = toss.hand(t)
-        data.qpos[qa : qa + 3] = p
-        data.qpos[qa + 3 : qa + 7] = (1.0, 0.0, 0.0, 0.0)
-        data.qvel[va : va + 3] = v
-        data.qvel[va + 3 : va + 6] = 0.0
