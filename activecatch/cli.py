@@ -46,6 +46,16 @@ def build_parser() -> argparse.ArgumentParser:
     toss.add_argument("--seed", type=_seed, default=0, help="toss seed (non-negative integer)")
     toss.add_argument("--out", type=_out_dir, default=Path("out/toss"), help="output folder")
     toss.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
+
+    from activecatch.experiments import EXPERIMENTS
+
+    exp = sub.add_parser("experiment", help="run one of the thesis's experiments")
+    exp.add_argument("name", choices=sorted(EXPERIMENTS), metavar="NAME",
+                     help="; ".join(f"{k}: {v[1]}" for k, v in sorted(EXPERIMENTS.items())))
+    exp.add_argument("--out", type=_out_dir, required=True, help="output folder")
+    exp.add_argument("--seed", type=_seed, default=0, help="seed (non-negative integer)")
+    exp.add_argument("--rendered", action="store_true",
+                     help="use rendered camera images instead of the fast camera path (where supported)")
     return parser
 
 
@@ -64,7 +74,33 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.out}/summary.json" + ("" if args.no_video else f", {args.out}/toss.mp4") +
               f", {args.out}/path.png")
         return 0
+    if args.command == "experiment":
+        from activecatch.experiments import EXPERIMENTS, load
+
+        options = {}
+        if args.rendered:
+            if not EXPERIMENTS[args.name][2]:
+                print(f"activecatch experiment: {args.name} has no --rendered option", file=sys.stderr)
+                return 2
+            options["rendered"] = True
+        summary = load(args.name).run(args.out, seed=args.seed, **options)
+        print(json.dumps(_headline(summary), indent=2, default=str))
+        print(f"wrote {args.out}/summary.json and figures")
+        return 0
     return 2  # unreachable: argparse requires a command
+
+
+def _headline(summary: dict, limit: int = 12) -> dict:
+    """The first few scalar entries of a summary, for the terminal."""
+    out = {}
+    for k, v in summary.items():
+        if isinstance(v, (int, float, str, bool)) or v is None:
+            out[k] = v
+        elif isinstance(v, dict) and all(isinstance(x, (int, float, str, bool, type(None))) for x in v.values()):
+            out[k] = v
+        if len(out) >= limit:
+            break
+    return out
 
 
 if __name__ == "__main__":

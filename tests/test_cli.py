@@ -19,6 +19,9 @@ def run_cli(*args):
     ["toss", "--bogus"],
     ["fly"],
     [],
+    ["experiment", "bogus", "--out", "/tmp/x"],
+    ["experiment", "calibrate"],
+    ["experiment", "eye-control", "--out", "/tmp/x", "--rendered"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)

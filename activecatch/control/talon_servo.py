@@ -28,6 +28,9 @@ class TalonServo:
 
     hand: Hand
     limits: TalonLimits = field(default_factory=lambda: DEFAULT.talon)
+    #: True: hand the slewed set points to the device's 2 kHz servo (call
+    #: ``update`` at 400 Hz); False: run the PD here (call ``update`` at 2 kHz)
+    device_servo: bool = False
     kp: np.ndarray = field(default_factory=lambda: np.array(TALON_HOLD_GAINS["kp"]))
     kd: np.ndarray = field(default_factory=lambda: np.array(TALON_HOLD_GAINS["kd"]))
     t_close: float | None = None  # time the close command was given
@@ -61,6 +64,13 @@ class TalonServo:
         speeds = np.array([self.limits.forearm_speed, self.limits.finger_speed, self.limits.finger_speed])
         step = np.clip(self._target - self._set, -speeds * dt, speeds * dt)
         self._set += step
+        if self.device_servo:
+            # the set point keeps slewing until the next update: give the servo that
+            # rate and the set point of the coming period's middle
+            period = dt if dt > 0 else 1.0 / DEFAULT.rates.eye_control_hz
+            rate = np.clip((self._target - self._set) / period, -speeds, speeds)
+            self.hand.command_servo(self._set + 0.5 * period * rate, rate, self.kp, self.kd)
+            return np.zeros(3)
         s = self.hand.read()
         tau = -self.kp * (s.q - self._set) - self.kd * s.qd
         self.hand.command(tau)

@@ -202,6 +202,10 @@ class DragFit:
         return self._t0
 
     @property
+    def t_last(self) -> float | None:
+        return self._t_last if self.n_points else None
+
+    @property
     def k(self) -> float:
         """Current drag constant (1/m): the nominal one unless estimated."""
         if self._ref is None:

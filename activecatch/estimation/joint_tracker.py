@@ -213,6 +213,12 @@ class TrackerBase:
         return out[0], out[1], out[2]
 
     # -- helpers for subclasses --------------------------------------------
+    def estimate(self, t: float) -> Reference:
+        """The tracker's own estimate of the object's joint-space state at ``t``
+        (without the fitted path's share), e.g. to bring the other camera's
+        measurement to the same instant (4.2.2)."""
+        return self._own_reference(float(t))
+
     def _own_reference(self, t: float) -> Reference:
         raise NotImplementedError
 

@@ -1,0 +1,25 @@
+"""Runnable scenarios behind ``activecatch experiment NAME``.
+
+Each experiment module has ``run(out_dir, seed=0, **options) -> dict`` that
+writes ``summary.json`` and its figures into ``out_dir`` and returns the summary.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+#: CLI name -> (module, what it reproduces, whether it takes --rendered)
+EXPERIMENTS: dict[str, tuple[str, str, bool]] = {
+    "floor-map": ("floor_map", "map a 6-ft floor lattice with the eyes (3.2.4)", True),
+    "calibrate": ("calibrate", "the 13-point FEG/WAM cross calibration (3.3.2, 6.2.1)", True),
+    "eye-control": ("eye_control", "PD/PID/feed-forward/adaptive FEG control on eqs. 3.17-3.18 (3.1.4)", False),
+    "delay": ("delay", "measure the vision latency by a phase shift (3.4.3)", False),
+    "tracking-limit": ("tracking_limit", "fastest ball the eyes keep in view at 1 m (3.4.3)", False),
+}
+
+
+def load(name: str):
+    """The experiment module for a CLI name."""
+    if name not in EXPERIMENTS:
+        raise ValueError(f"unknown experiment {name!r}; choose from {', '.join(sorted(EXPERIMENTS))}")
+    return importlib.import_module(f"activecatch.experiments.{EXPERIMENTS[name][0]}")

@@ -113,13 +113,15 @@
 
     <!-- the thrower (a person tossing under-hand): mocap bodies moved by activecatch.sim.thrower -->
     <body name="thrower" mocap="true" pos="2.2 0 0">
-      <geom class="decor" type="capsule" fromto="0 0.1 0.05 0 0.1 0.85" size="0.06" material="trousers"/>
-      <geom class="decor" type="capsule" fromto="0 -0.1 0.05 0 -0.1 0.85" size="0.06" material="trousers"/>
-      <geom class="decor" type="capsule" fromto="0 0 0.9 0 0 1.35" size="0.16" material="shirt"/>
-      <geom class="decor" type="sphere" size="0.11" pos="0 0 1.62" material="skin"/>
-      <geom class="decor" type="capsule" fromto="0 0.2 1.42 0.05 0.26 0.85" size="0.04" material="shirt"/>
+      <!-- a person of average build (choose): hips and chest 0.34 m wide, 0.22 m deep -->
+      <geom class="decor" type="capsule" fromto="0 0.09 0.05 0 0.09 0.85" size="0.06" material="trousers"/>
+      <geom class="decor" type="capsule" fromto="0 -0.09 0.05 0 -0.09 0.85" size="0.06" material="trousers"/>
+      <geom class="decor" type="capsule" fromto="0 -0.06 0.95 0 -0.06 1.35" size="0.11" material="shirt"/>
+      <geom class="decor" type="capsule" fromto="0 0.06 0.95 0 0.06 1.35" size="0.11" material="shirt"/>
+      <geom class="decor" type="sphere" size="0.1" pos="0 0 1.62" material="skin"/>
+      <geom class="decor" type="capsule" fromto="0 0.22 1.42 0.05 0.27 0.85" size="0.04" material="shirt"/>
     </body>
-    <body name="thrower_arm" mocap="true" pos="2.2 -0.2 1.42">
+    <body name="thrower_arm" mocap="true" pos="2.2 -0.22 1.42">
       <!-- tossing arm: the shoulder is this body's origin, the hand 0.65 m along -z -->
       <geom class="decor" type="capsule" fromto="0 0 0 0 0 -0.58" size="0.04" material="shirt"/>
       <geom name="thrower_hand" class="decor" type="sphere" size="0.045" pos="0 0 -0.62" material="skin"/>

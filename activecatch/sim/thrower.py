@@ -12,16 +12,20 @@ The distribution (every draw from one ``numpy.random.Generator``):
   ``U(-35, 35)`` deg about world +x (where the eyes look, Fig. 2-1);
 * release: ``r`` and azimuth as above, height ``N(1.0, 0.05)`` m above the
   floor (waist height), clipped to [0.85, 1.15];
-* aim: the person aims at a point of the arm's catchable region (4.4.1) to be
-  reached ``T ~ U(0.45, 0.60)`` s after release: radius ``U(0.35, 0.75)`` m from
-  the base axis, azimuth within +/-60 deg of the thrower's, height
-  ``U(-0.20, 0.40)`` m in the WAM frame; the person's aim allows for air drag
-  (a practised thrower), not for spin;
+* aim: the person aims at a point of the arm's catchable region (4.4.1):
+  radius ``U(0.35, 0.75)`` m from the base axis, azimuth within +/-60 deg of
+  the thrower's, height ``U(-0.20, 0.40)`` m in the WAM frame; the person lets
+  go with the arm ``U(30, 36)`` deg ahead of the low point of the swing (a
+  consistent release, the assumption behind the trigger of 4.2.1) and the
+  ball leaves along the arc, so the flight time ``T`` to the aim point is the
+  one that gives that elevation (aim points needing ``T`` outside
+  ``(0.40, 0.70)`` s are drawn again); the aim allows for air drag (a
+  practised thrower), not for spin;
 * execution spread: speed x ``(1 + N(0, 0.02))``, direction turned by
   ``N(0, 1 deg)`` in azimuth and elevation;
 * spin: back-spin ``U(0, 15)`` rad/s about the horizontal axis across the
   throw plus ``N(0, 3)`` rad/s on each axis;
-* swing: hold ``U(0.3, 0.6)`` s, back-swing to ``U(-55, -35)`` deg in ``U(0.35, 0.5)`` s,
+* swing: hold ``U(0.3, 0.6)`` s, back-swing to ``U(-40, -20)`` deg in ``U(0.3, 0.45)`` s,
   a forward swing of constant angular acceleration that reaches the release
   angle (the release velocity's elevation) at the release angular rate
   ``|v| / L``, then a 35 deg follow-through. Arm length (shoulder to ball
@@ -35,7 +39,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from activecatch.config import DEFAULT, BallModel, RoomLayout
+from activecatch.config import DEFAULT, GRAVITY, BallModel, RoomLayout
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,8 @@ class ThrowerParams:
     release_height_mean: float = 1.0  # waist height (choose)
     release_height_sd: float = 0.05
     release_height_clip: tuple[float, float] = (0.85, 1.15)
-    flight_time_range: tuple[float, float] = (0.45, 0.60)  # ~0.5 s flight (5.1, 5.3.1)
+    flight_time_range: tuple[float, float] = (0.40, 0.70)  # ~0.5 s flight (5.1, 5.3.1)
+    release_angle_range_deg: tuple[float, float] = (30.0, 36.0)  # arm angle ahead of the low point
     target_radius_range: tuple[float, float] = (0.35, 0.75)  # inside the 0.25-1.0 m shell (4.4.1)
     target_azimuth_offset_deg: float = 60.0
     target_height_range_wam: tuple[float, float] = (-0.20, 0.40)
@@ -55,8 +60,8 @@ class ThrowerParams:
     spin_sd: float = 3.0  # rad/s per axis
     arm_length: float = 0.66  # shoulder to ball centre
     hold_range: tuple[float, float] = (0.3, 0.6)
-    backswing_angle_range_deg: tuple[float, float] = (-55.0, -35.0)
-    backswing_time_range: tuple[float, float] = (0.35, 0.5)
+    backswing_angle_range_deg: tuple[float, float] = (-40.0, -20.0)
+    backswing_time_range: tuple[float, float] = (0.30, 0.45)
     follow_through_deg: float = 35.0
 
 
@@ -200,11 +205,25 @@ def sample_toss(
     z_rel = float(np.clip(rng.normal(P.release_height_mean, P.release_height_sd), *P.release_height_clip))
     p_release = np.array([r * math.cos(az), r * math.sin(az), z_rel])
 
-    T = rng.uniform(*P.flight_time_range)
-    rho = rng.uniform(*P.target_radius_range)
-    az_t = az + math.radians(rng.uniform(-P.target_azimuth_offset_deg, P.target_azimuth_offset_deg))
-    z_t = room.wam_base_height + rng.uniform(*P.target_height_range_wam)
-    p_aim = np.array([rho * math.cos(az_t), rho * math.sin(az_t), z_t])
+    # The thrower's style: the arm always lets go at about the same angle ahead
+    # of the low point of the swing (the assumption behind the trigger of
+    # 4.2.1), and the toss leaves along the arm's arc, so the flight time to the
+    # aim point is the one that makes the release velocity's elevation that
+    # angle. Aim points whose flight time would fall outside the range are
+    # drawn again.
+    release_angle = math.radians(rng.uniform(*P.release_angle_range_deg))
+    for _ in range(100):
+        rho = rng.uniform(*P.target_radius_range)
+        az_t = az + math.radians(rng.uniform(-P.target_azimuth_offset_deg, P.target_azimuth_offset_deg))
+        z_t = room.wam_base_height + rng.uniform(*P.target_height_range_wam)
+        p_aim = np.array([rho * math.cos(az_t), rho * math.sin(az_t), z_t])
+        horiz = math.hypot(*(p_aim - p_release)[:2])
+        T2 = (math.tan(release_angle) * horiz - (z_t - z_rel)) / (0.5 * GRAVITY)
+        if T2 > 0 and P.flight_time_range[0] <= math.sqrt(T2) <= P.flight_time_range[1]:
+            T = math.sqrt(T2)
+            break
+    else:  # pragma: no cover - the ranges make this practically impossible
+        raise RuntimeError(f"seed {seed}: no aim point reachable at the thrower's release angle")
 
     k = drag_constant(ball)
     v = aim_with_drag(p_release, p_aim, T, k)
@@ -264,7 +283,7 @@ class ThrowerActor:
     """
 
     #: the tossing shoulder in the thrower body's frame (scene.xml)
-    SHOULDER_IN_BODY = np.array([0.0, -0.2, 1.42])
+    SHOULDER_IN_BODY = np.array([0.0, -0.22, 1.42])
 
     def __init__(self, toss: Toss, index, dt: float = DEFAULT.rates.physics_dt):
         self.toss = toss
