@@ -30,7 +30,10 @@ def test_seeds_spread_over_the_documented_envelope():
     assert r.min() >= 1.5 and r.max() <= 2.5 and r.max() - r.min() > 0.9
     assert z.min() >= 0.85 and z.max() <= 1.15 and abs(z.mean() - 1.0) < 0.02
     assert az.min() >= -35 and az.max() <= 35 and az.max() - az.min() > 60
-    assert T.min() >= 0.45 and T.max() <= 0.60
+    assert T.min() >= 0.40 and T.max() <= 0.70 and 0.45 < np.median(T) < 0.60
+    # the thrower lets go at a consistent arm angle ahead of the swing's low point (4.2.1)
+    angles = np.degrees([t.phi_release for t in tosses])
+    assert angles.min() > 27 and angles.max() < 39
     speeds = np.array([np.linalg.norm(t.v_release) for t in tosses])
     assert 2.0 < speeds.min() and speeds.max() < 7.0
     rho = np.array([math.hypot(*t.p_aim[:2]) for t in tosses])
@@ -66,9 +69,10 @@ def test_swing_has_back_swing_release_and_follow_through():
     p = np.array([toss.hand(t)[0] for t in ts])
     r = np.hypot(p[:, 0], p[:, 1])
     i_rel = np.searchsorted(ts, toss.t_release)
-    # the back-swing takes the ball farther from the WAM than it starts, and lower points come before release
-    assert r[:i_rel].max() > r[0] + 0.2
-    assert p[:i_rel, 2].min() < toss.p_release[2] - 0.1
+    # the back-swing takes the ball farther from the WAM than it starts, and the low
+    # point of the swing lies 0.09-0.13 m below the release (a release 30-36 deg ahead of it)
+    assert r[:i_rel].max() > r[0] + 0.1
+    assert 0.08 < toss.p_release[2] - p[:i_rel, 2].min() < 0.14
     # the hand's state at release is the ball's release state
     p_r, v_r = toss.hand(toss.t_release)
     np.testing.assert_allclose(p_r, toss.p_release, atol=1e-9)
