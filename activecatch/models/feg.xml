@@ -63,8 +63,8 @@
          gains are set at run time (zero = off). The joints' actuatorfrcrange caps the
          sum of motor, P and D at the motor's limit. -->
     <position name="tilt_servo_p" joint="tilt" kp="0" ctrllimited="false"/>
-    <velocity name="tilt_servo_d" joint="tilt" kv="0" ctrllimited="false"/>
     <position name="pan_servo_p" joint="pan" kp="0" ctrllimited="false"/>
+    <velocity name="tilt_servo_d" joint="tilt" kv="0" ctrllimited="false"/>
     <velocity name="pan_servo_d" joint="pan" kv="0" ctrllimited="false"/>
   </actuator>
 

@@ -52,10 +52,10 @@
     <motor name="finger2_motor" joint="finger2" ctrlrange="-0.6 0.6"/>
     <!-- servo mode: the 2 kHz low-level PD (2.2), gains set at run time (zero = off) -->
     <position name="forearm_servo_p" joint="forearm" kp="0" ctrllimited="false"/>
-    <velocity name="forearm_servo_d" joint="forearm" kv="0" ctrllimited="false"/>
     <position name="finger1_servo_p" joint="finger1" kp="0" ctrllimited="false"/>
-    <velocity name="finger1_servo_d" joint="finger1" kv="0" ctrllimited="false"/>
     <position name="finger2_servo_p" joint="finger2" kp="0" ctrllimited="false"/>
+    <velocity name="forearm_servo_d" joint="forearm" kv="0" ctrllimited="false"/>
+    <velocity name="finger1_servo_d" joint="finger1" kv="0" ctrllimited="false"/>
     <velocity name="finger2_servo_d" joint="finger2" kv="0" ctrllimited="false"/>
   </actuator>
 </mujoco>

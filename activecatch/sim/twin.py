@@ -40,6 +40,14 @@ class SensorModel:
     velocity_cutoff_hz: float = 100.0  # choose: first-order filter on differenced positions
 
 
+def _as_slice(idx):
+    """A slice for contiguous indices (cheaper array access), else the array."""
+    a = np.atleast_1d(np.asarray(idx))
+    if len(a) and np.all(np.diff(a) == 1):
+        return slice(int(a[0]), int(a[-1]) + 1)
+    return a
+
+
 class TwinJointDevice:
     """A group of the twin's joints seen through its sensors and motors.
 
@@ -57,13 +65,16 @@ class TwinJointDevice:
                  servo_p_idx=None, servo_d_idx=None):
         self._twin = twin
         self.joint_names = tuple(joint_names)
-        self._qpos = np.asarray(qpos_idx)
-        self._qvel = np.asarray(qvel_idx)
-        self._ctrl = np.asarray(ctrl_idx)
-        self._servo_p = None if servo_p_idx is None else np.asarray(servo_p_idx)
-        self._servo_d = None if servo_d_idx is None else np.asarray(servo_d_idx)
+        self._qpos = _as_slice(qpos_idx)
+        self._qvel = _as_slice(qvel_idx)
+        self._ctrl = _as_slice(ctrl_idx)
+        self._n = len(np.atleast_1d(qpos_idx))
+        self._servo_p = None if servo_p_idx is None else _as_slice(servo_p_idx)
+        self._servo_d = None if servo_d_idx is None else _as_slice(servo_d_idx)
+        self._servo_gains: tuple | None = None
         m = twin.model
         self.torque_limit = np.abs(m.actuator_ctrlrange[self._ctrl, 1]).copy()
+        self._neg_limit = -self.torque_limit
         self._sensor = sensor
         self._wc = 2 * math.pi * sensor.velocity_cutoff_hz
         self.reset_sensors()
@@ -74,7 +85,7 @@ class TwinJointDevice:
 
     def reset_sensors(self) -> None:
         self._q_meas = self._quantise(self._twin.data.qpos[self._qpos])
-        self._qd_est = np.zeros(len(self._qpos))
+        self._qd_est = np.zeros(self._n)
         self._t = self._twin.time
 
     def read(self) -> JointState:
@@ -90,38 +101,42 @@ class TwinJointDevice:
 
     def _check(self, x, what: str) -> np.ndarray:
         x = np.asarray(x, dtype=float)
-        if x.shape != (len(self._ctrl),):
-            raise ValueError(f"expected {len(self._ctrl)} {what} for {self.joint_names}, got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
+        if x.shape != (self._n,):
+            raise ValueError(f"expected {self._n} {what} for {self.joint_names}, got shape {x.shape}")
+        if not np.isfinite(x).all():
             raise ValueError(f"non-finite {what} for {self.joint_names}")
         return x
 
+    def _set_servo_gains(self, kp, kd) -> None:
+        key = (tuple(np.broadcast_to(kp, (self._n,))), tuple(np.broadcast_to(kd, (self._n,))))
+        if key == self._servo_gains:
+            return
+        m = self._twin.model
+        m.actuator_gainprm[self._servo_p, 0] = key[0]
+        m.actuator_biasprm[self._servo_p, 1] = [-k for k in key[0]]
+        m.actuator_gainprm[self._servo_d, 0] = key[1]
+        m.actuator_biasprm[self._servo_d, 2] = [-k for k in key[1]]
+        self._servo_gains = key
+
     def command(self, tau) -> None:
         tau = self._check(tau, "torques")
-        d, m = self._twin.data, self._twin.model
-        d.ctrl[self._ctrl] = np.clip(tau, -self.torque_limit, self.torque_limit)
+        self._twin.data.ctrl[self._ctrl] = np.clip(tau, self._neg_limit, self.torque_limit)
         if self._servo_p is not None:
-            m.actuator_gainprm[self._servo_p, 0] = 0.0
-            m.actuator_biasprm[self._servo_p, 1] = 0.0
-            m.actuator_gainprm[self._servo_d, 0] = 0.0
-            m.actuator_biasprm[self._servo_d, 2] = 0.0
+            self._set_servo_gains(0.0, 0.0)
 
     def command_servo(self, q_d, qd_d, kp, kd, tau_ff=None) -> None:
         """Low-level PD at every physics step: tau = tau_ff - kp (q - q_d) - kd (qd - qd_d)."""
         if self._servo_p is None:
             raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
         q_d, qd_d = self._check(q_d, "set points"), self._check(qd_d, "set-point rates")
-        kp = np.broadcast_to(np.asarray(kp, float), q_d.shape)
-        kd = np.broadcast_to(np.asarray(kd, float), q_d.shape)
-        tau_ff = np.zeros_like(q_d) if tau_ff is None else self._check(tau_ff, "torques")
-        d, m = self._twin.data, self._twin.model
-        m.actuator_gainprm[self._servo_p, 0] = kp
-        m.actuator_biasprm[self._servo_p, 1] = -kp
-        m.actuator_gainprm[self._servo_d, 0] = kd
-        m.actuator_biasprm[self._servo_d, 2] = -kd
-        d.ctrl[self._servo_p] = q_d
-        d.ctrl[self._servo_d] = qd_d
-        d.ctrl[self._ctrl] = np.clip(tau_ff, -self.torque_limit, self.torque_limit)
+        self._set_servo_gains(kp, kd)
+        ctrl = self._twin.data.ctrl
+        ctrl[self._servo_p] = q_d
+        ctrl[self._servo_d] = qd_d
+        if tau_ff is None:
+            ctrl[self._ctrl] = 0.0
+        else:
+            ctrl[self._ctrl] = np.clip(self._check(tau_ff, "torques"), self._neg_limit, self.torque_limit)
 
     # ground truth for experiments and tests (not for the control stack)
     def true_q(self) -> np.ndarray:
