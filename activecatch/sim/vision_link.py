@@ -187,6 +187,11 @@ class TwinVisionLink:
         """Both cameras take a field at time ``t`` (s) from the twin's current state; the
         packets made are queued for their arrival and also returned (ground truth)."""
         t = float(t)
+        # MuJoCo's positions (geom_xpos, cam_xpos) date from the start of the last
+        # step; bring them to this instant so the image shows the state at t
+        m, d = self.twin.model, self.twin.data
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
         made: list[BlobPacket] = []
         if self._cameras is not None:
             frames = self._cameras.capture(self.twin.data)
