@@ -38,6 +38,19 @@ def _out_dir(text: str) -> Path:
     return path
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+POLICY_CHOICES = ("thesis", "improved", "snatch")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="activecatch", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
@@ -46,6 +59,19 @@ def build_parser() -> argparse.ArgumentParser:
     toss.add_argument("--seed", type=_seed, default=0, help="toss seed (non-negative integer)")
     toss.add_argument("--out", type=_out_dir, default=Path("out/toss"), help="output folder")
     toss.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
+
+    catch = sub.add_parser("catch", help="simulate one seeded catch and write its summary and figures (5.2)")
+    catch.add_argument("--seed", type=_seed, default=0, help="toss seed (non-negative integer)")
+    catch.add_argument("--policy", choices=POLICY_CHOICES, default="thesis", help="catching policy")
+    catch.add_argument("--out", type=_out_dir, default=Path("out/catch"), help="output folder")
+    catch.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
+
+    camp = sub.add_parser("campaign", help="N seeded catches on W processes: success rate and misses by mode (5.2)")
+    camp.add_argument("--tosses", type=_positive_int, default=75, help="number of tosses (positive integer)")
+    camp.add_argument("--seed", type=_seed, default=0, help="campaign seed (non-negative integer)")
+    camp.add_argument("--policy", choices=POLICY_CHOICES, default="thesis", help="catching policy")
+    camp.add_argument("--workers", type=_positive_int, default=1, help="worker processes (positive integer)")
+    camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
 
     from activecatch.experiments import EXPERIMENTS
 
@@ -74,6 +100,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.out}/summary.json" + ("" if args.no_video else f", {args.out}/toss.mp4") +
               f", {args.out}/path.png")
         return 0
+    if args.command == "catch":
+        return _catch(args)
+    if args.command == "campaign":
+        from activecatch.experiments.campaign import run_campaign
+
+        summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out)
+        print(json.dumps({k: summary[k] for k in (
+            "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "longest_catch_run",
+            "sim_per_wall")}, indent=2))
+        print(f"wrote {args.out}/results.jsonl and {args.out}/summary.json")
+        if summary["errors"]:
+            print(f"activecatch campaign: {summary['errors']} of {summary['tosses']} tosses raised; "
+                  f"see 'error' in {args.out}/results.jsonl", file=sys.stderr)
+            return 1
+        return 0
     if args.command == "experiment":
         from activecatch.experiments import EXPERIMENTS, load
 
@@ -88,6 +129,27 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {args.out}/summary.json and figures")
         return 0
     return 2  # unreachable: argparse requires a command
+
+
+def _catch(args) -> int:
+    """One seeded catch: summary.json (outcome, catch time and point, fit
+    constants, arm tracking error), the figures of 5.2 and, unless --no-video, catch.mp4."""
+    from activecatch.experiments.catch import simulate_catch, summarise
+    from activecatch.experiments.catch_plots import arm_tracking_error, table_5_1_rows, write_catch_figures
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    video = None if args.no_video else out / "catch.mp4"
+    rec = simulate_catch(args.seed, args.policy, video_path=video)
+    summary = summarise(rec)
+    summary["arm_tracking_error"] = arm_tracking_error(rec)
+    summary["fit_constants_table"] = table_5_1_rows(rec)
+    summary["figures"] = [Path(f).name for f in write_catch_figures(rec, out)]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(json.dumps({k: summary[k] for k in (
+        "seed", "policy", "caught", "failure_mode", "catch_time_after_release", "catch_point_wam")}, indent=2))
+    print(f"wrote {out}/summary.json" + ("" if video is None else f", {video}") + " and figures")
+    return 0
 
 
 def _headline(summary: dict, limit: int = 12) -> dict:

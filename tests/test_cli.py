@@ -22,6 +22,15 @@ def run_cli(*args):
     ["experiment", "bogus", "--out", "/tmp/x"],
     ["experiment", "calibrate"],
     ["experiment", "eye-control", "--out", "/tmp/x", "--rendered"],
+    ["catch", "--policy", "juggle"],
+    ["catch", "--seed", "-1"],
+    ["campaign", "--tosses", "0", "--out", "/tmp/x"],
+    ["campaign", "--tosses", "many", "--out", "/tmp/x"],
+    ["campaign", "--workers", "0", "--out", "/tmp/x"],
+    ["campaign", "--workers", "-2", "--out", "/tmp/x"],
+    ["campaign", "--policy", "fast", "--out", "/tmp/x"],
+    ["campaign", "--tosses", "3"],
+    ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--rendered"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -45,3 +54,26 @@ def test_toss_writes_summary_and_plot(tmp_path, capsys):
     assert summary["flight_time_to_closest_approach"] > 0.3
     assert (tmp_path / "path.png").stat().st_size > 10_000
     assert "flight_time_to_closest_approach" in capsys.readouterr().out
+
+
+def test_catch_replays_a_campaign_toss(tmp_path, capsys):
+    from activecatch.experiments.campaign import catch_worker, toss_seed
+
+    seed = toss_seed(5, 0)
+    assert main(["catch", "--seed", str(seed), "--policy", "thesis", "--out", str(tmp_path), "--no-video"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    line = json.loads(json.dumps(catch_worker(seed, "thesis")))  # what a campaign writes for that toss
+    for key in ("caught", "failure_mode", "catch_time", "catch_point_wam", "fit_constants", "fit_points"):
+        assert summary[key] == line[key], key
+    assert set(summary["arm_tracking_error"]) >= {"max_m", "rms_m", "within_1cm"}
+    assert "catch_xyz.png" in summary["figures"] and (tmp_path / "catch_xyz.png").stat().st_size > 15_000
+    assert not (tmp_path / "catch.mp4").exists()
+    assert '"caught"' in capsys.readouterr().out
+
+
+def test_campaign_writes_results_and_summary(tmp_path, capsys):
+    assert main(["campaign", "--tosses", "1", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["tosses"] == 1 and summary["workers"] == 1 and summary["policy"] == "thesis"
+    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 1
+    assert '"success_rate"' in capsys.readouterr().out

@@ -81,8 +81,12 @@ def test_recovers_random_segments(centre, direction, gaze_error):
         # Only near-parallel planes are refused: the axis is then near the epipolar plane
         # through both focal points and the object.
         assert est.ambiguous and est.normal_angle < math.radians(5)
-        n_epi = np.cross(gimbal.rotation_center(1) - centre, gimbal.rotation_center(2) - centre)
-        assert abs(u @ n_epi) / np.linalg.norm(n_epi) < 0.2
+        r1, r2 = gimbal.rotation_center(1) - centre, gimbal.rotation_center(2) - centre
+        n_epi = np.cross(r1, r2)
+        # the narrower the vergence angle, the farther from that plane an axis
+        # can lie while the two image planes stay within 5 deg of parallel
+        vergence = math.acos(r1 @ r2 / (np.linalg.norm(r1) * np.linalg.norm(r2)))
+        assert abs(u @ n_epi) / np.linalg.norm(n_epi) < 2 * math.sin(math.radians(5)) / math.sin(vergence)
 
 
 def test_rod_along_baseline_is_ambiguous():

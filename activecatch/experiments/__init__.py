@@ -15,6 +15,7 @@ EXPERIMENTS: dict[str, tuple[str, str, bool]] = {
     "eye-control": ("eye_control", "PD/PID/feed-forward/adaptive FEG control on eqs. 3.17-3.18 (3.1.4)", False),
     "delay": ("delay", "measure the vision latency by a phase shift (3.4.3)", False),
     "tracking-limit": ("tracking_limit", "fastest ball the eyes keep in view at 1 m (3.4.3)", False),
+    "snatch-vs-catch": ("snatch_vs_catch", "snatching against catching on the same seeded tosses (5.1, 5.2)", False),
 }
 
 

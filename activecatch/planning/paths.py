@@ -138,9 +138,14 @@ def plan_cubic_path(
     alpha_factor: float = 0.9,
     alpha_floor: float = 0.1,
     sample_dt: float = 0.005,
+    accel_limit: float | None = None,
 ) -> CubicPath:
     """Cubic path to the catch point with the largest velocity-matching alpha
     that keeps the sampled path in the workspace (4.5.2, "Concerns").
+
+    With ``accel_limit`` (the 15 m/s^2 of 5.1) alpha is also reduced until the
+    path's acceleration stays within the limit on every axis, so the arm is
+    asked for a path it can follow rather than one clipped on the way.
 
     alpha = 1, 0.9, 0.81, ... (times ``alpha_factor``); once below
     ``alpha_floor`` the last try is alpha = 0 (arrive at rest, pure snatch).
@@ -161,7 +166,8 @@ def plan_cubic_path(
     while True:
         path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
         inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
-        if inside or alpha == 0.0:
+        feasible = accel_limit is None or path.respects_acceleration_limit(accel_limit)
+        if (inside and feasible) or alpha == 0.0:
             return CubicPath(
                 path.t1, path.t2, path.alpha, path.jerk, path.acc, path.vel, path.pos, inside
             )

@@ -69,6 +69,24 @@ later) and the faint floor reflection.
 
 Objects not in ``coloured_geoms`` are assumed never to key (the colour was chosen
 so that the background has none of it, 2.3).
+
+Speed (benchmarks/bench_cameras.py)
+-----------------------------------
+The sphere (the ball) takes a whole-array path, ``_sphere_fast``, that computes the same
+model in a few passes over its bounding box: every lighting term is a dot product of the
+normal n = (t d - c) / rho with a fixed direction, so one matrix product gives them all
+from (t u, t v, t, 1), and a second one the three channels already scaled to the table's
+bins (floor(clip(col) * 255 / 2^s + 0.5 / 2^s) is the 8-bit value shifted right by s).
+Occlusion rays and shadow rays are only cast when a conservative clearance test
+(``_clear``: bounding spheres off the segment, else a separating face of the geom's box,
+the faces of geoms welded to the world cached per light and camera) cannot rule every
+drawn geom out; then the rays are exactly those of the per-pixel model above. Objects
+outside the window's view pyramid are dropped before any per-pixel work, and a keyed set
+that is one 8-connected run per row (the ball, whole or cut by a lighting edge) is
+measured in closed form (``_single_blob``); anything else goes through ``find_blobs``.
+Boxes (the calibration squares) and ``exact_lighting=True`` take the per-pixel path
+(``_footprint``, ``_colour``). Both paths give the same packets up to floating-point
+rounding (tests/test_fast_camera.py compares them with the original implementation).
 """
 
 from __future__ import annotations
@@ -85,6 +103,7 @@ from activecatch.vision.board import (
     BoardClock,
     BoardParams,
     FrameContent,
+    blob_from_moments,
     boundary_length,
     compute_time,
     find_blobs,
@@ -210,12 +229,24 @@ def _power(x: np.ndarray, e: float) -> np.ndarray:
     return x**e
 
 
+def _power_inplace(x: np.ndarray, e: float) -> None:
+    """x **= e in place, by repeated squaring when e is a power of two (as _power)."""
+    k = int(e)
+    if k == e and k >= 1 and k & (k - 1) == 0:
+        while k > 1:
+            np.multiply(x, x, out=x)
+            k >>= 1
+    else:
+        np.power(x, e, out=x)
+
+
 class FastCameras:
     """The geometric camera path of both FEG cameras (module docstring).
 
     Ports: in the MuJoCo state (``data``, after ``mj_forward``/``mj_step``); out one
     ``FrameContent`` per camera (``analyse``) or the keyed-colour code image the
-    board would build from a render (``codes``). Stateless between calls.
+    board would build from a render (``codes``). Results depend on the state alone (the
+    only caches are model constants and the world-welded geoms' faces per light/camera).
     """
 
     def __init__(
@@ -264,6 +295,7 @@ class FastCameras:
         # candidate occluders: drawn geoms with some opacity
         groups = np.asarray(model.geom_group, int)
         drawn = np.array([0 <= gr < 6 and params.visible_groups[gr] for gr in groups], bool)
+        self._drawn = np.flatnonzero(drawn)
         alpha = np.array([
             model.mat_rgba[model.geom_matid[i], 3] if model.geom_matid[i] >= 0 else model.geom_rgba[i, 3]
             for i in range(model.ngeom)
@@ -285,6 +317,7 @@ class FastCameras:
         self._r0, self._r1, self._c0, self._c1 = rows.start, rows.stop, cols.start, cols.stop
         self._shrink = params.edge_shrink_px / math.sqrt(cm.fx * cm.fy)  # rad
         self._geomid = np.zeros(1, np.int32)
+        self._init_fast_path()
 
     @property
     def coloured_geoms(self) -> tuple[int, ...]:
@@ -612,40 +645,391 @@ class FastCameras:
         hidden[sel] = (hit_id >= 0) & (hit_id != obj.geom) & (dist < t[sel] - 1e-7)
         return hidden
 
+    # --- fast sphere path (module docstring, "Speed") -----------------------------------
+
+    def _init_fast_path(self) -> None:
+        """Static caches of the fast paths: pixel-ray norms, light constants, keying
+        constants, the window's side planes and the occluders' bounding spheres."""
+        m = self.model
+        cm = self.camera_model
+        u, v = self._u, self._v
+        # |d|^2 of the pixel rays d = (u, v, 1): the same values _footprint forms per box
+        self._ray_a = (u * u)[None, :] + (v * v)[:, None] + 1.0
+        L = self._lights
+        act = self._active_lights
+        self._all_active = len(act) == m.nlight
+        self._l_att = L.attenuation[act]
+        self._l_cos = L.cos_cutoff[act]
+        self._l_exp = L.exponent[act]
+        self._l_spot = L.spot[act]
+        self._l_dir = L.directional[act]
+        self._l_any_dir = bool(self._l_dir.any())
+        self._l_cast = [int(j) for j in np.flatnonzero(L.castshadow[act])] if self.params.shadows else []
+        self._l_diffuse = L.diffuse[act]
+        self._l_specular = L.specular[act]
+        self._fast_sphere = not self.params.exact_lighting
+        # keying: (8-bit value) >> s = floor(clip(col, 0, 1) * 255 / 2^s + 0.5 / 2^s)
+        step = float(1 << self._shift)
+        self._q_scale = 255.0 / step
+        self._q_off = 0.5 / step
+        self._q_max = float((1 << self._bits) - 1)
+        self._q_w = np.array([float(1 << (2 * self._bits)), float(1 << self._bits), 1.0])
+        # the window's four side planes through the focal point (cam frame, outward unit
+        # normals), half a pixel outside the outermost pixel centres: a geom whose bounding
+        # sphere lies beyond one of them meets no pixel ray of the window
+        cl, ch = (self._c0 - 0.5 - cm.cx) / cm.fx, (self._c1 - 0.5 - cm.cx) / cm.fx
+        rl, rh = (self._r0 - 0.5 - cm.cy) / cm.fy, (self._r1 - 0.5 - cm.cy) / cm.fy
+        planes = np.array([[-1.0, 0.0, cl], [1.0, 0.0, -ch], [0.0, -1.0, rl], [0.0, 1.0, -rh]])
+        self._side = planes / np.sqrt((planes * planes).sum(1))[:, None]
+        self._obj_geoms = np.array([o.geom for o in self._objects], np.intp)
+        # moment weights 1, x, x^2 per column and 1, y, y^2 per row (exact integers)
+        x = np.arange(cm.width, dtype=float)
+        y = np.arange(cm.height, dtype=float)
+        self._w_cols = np.stack([np.ones(cm.width), x, x * x], axis=1)
+        self._w_rows = np.stack([np.ones(cm.height), y, y * y])
+        self._obj_rb = np.asarray(m.geom_rbound, float)[self._obj_geoms]
+        self._rho = {o.geom: float(m.geom_size[o.geom, 0]) for o in self._objects if o.kind == _SPHERE}
+        self._static_data = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, self._static_data)
+        # clearance pre-tests: per (camera, object) the candidate occluders other than the
+        # object and the camera's body (as _occlusion); per object every drawn geom but
+        # itself (the shadow rays of _shadow_state exclude no body)
+        self._occ_pre = [{o.geom: self._geom_set(idx[self._occluders[idx] != o.geom], o) for o in self._objects}
+                         for idx in self._occ_idx]
+        alpha_any = self._drawn
+        self._shadow_pre = {o.geom: self._geom_set(None, o, alpha_any[alpha_any != o.geom]) for o in self._objects}
+
+    def _geom_set(self, sel, obj: _Object, gids=None):
+        """Constants of a clearance test against a set of geoms (``_clear``): ``sel``
+        indexes the candidate occluders, or ``gids`` are geom ids."""
+        m = self.model
+        gid = self._occluders[sel] if gids is None else np.asarray(gids, np.intp)
+        plane = np.asarray(m.geom_type, int)[gid] == int(mujoco.mjtGeom.mjGEOM_PLANE)
+        aabb = np.asarray(m.geom_aabb, float)[gid]
+        half = aabb[:, 3:].copy()
+        # a plane is one face (its +z side, MuJoCo's rays meet planes from there only)
+        half[plane] = (1e300, 1e300, 0.0)
+        offset = aabb[:, :3].copy()
+        offset[plane] = 0.0
+        rb = float(m.geom_rbound[obj.geom])
+        reach = np.where(plane, np.inf, np.asarray(m.geom_rbound, float)[gid] + rb) * (1.0 + 1e-9) + 1e-9
+        static = np.asarray(m.body_weldid)[np.asarray(m.geom_bodyid)[gid]] == 0  # welded to the world
+        return {"gid": gid, "half": half, "offset": offset if offset.any() else None, "static": static,
+                "planes": {}, "all": np.arange(len(gid)),
+                "rb": rb, "reach2": reach * reach,
+                "rbg": np.where(plane, np.inf, np.asarray(m.geom_rbound, float)[gid]) * (1.0 + 1e-9) + 1e-9}
+
+    def _clear(self, data, A: np.ndarray, C_w: np.ndarray, gset, key) -> bool:
+        """Conservative: True only when no geom of ``gset`` can meet a segment from the
+        point A to a point of the object's bounding sphere (centre C_w, radius rb): for
+        every geom a face plane of its box (its local AABB) has A and the whole sphere
+        outside it (the test of _occlusion, step 2), or its bounding sphere stays away
+        from the segment A -> C_w. The faces of geoms welded to the world are cached per
+        apex ``key`` (lights and focal points hardly move) and re-validated every call;
+        with more than four geoms left near the segment it gives up (False)."""
+        rb = gset["rb"]
+        planes = gset["planes"].get(key)
+        if planes is None:
+            planes = gset["planes"][key] = self._static_planes(A, gset)
+        normals, offsets, sel, rest = planes
+        if len(sel):
+            sa = (normals @ A).reshape(-1, 3)
+            sc = (normals @ C_w).reshape(-1, 3)
+            fail = ~((sa > offsets) & (sc > offsets + rb)).any(axis=1)
+            if fail.any():  # the apex or the object crossed the cached faces: test those geoms fully
+                rest = np.concatenate([rest, sel[fail]])
+        if len(rest) == 0:
+            return True
+        gid = gset["gid"][rest]
+        w = C_w - A
+        dC = math.sqrt(float(w @ w))
+        if dC <= 0.0:
+            return False
+        e = w / dC
+        xpos_all = np.asarray(data.geom_xpos)
+        rel = xpos_all[gid] - A
+        s_raw = rel @ e
+        s = np.clip(s_raw, 0.0, dC)
+        off = rel - s[:, None] * e
+        # bounding spheres away from the segment A -> C_w (every segment from A to the
+        # object stays within rb of it), or wholly beyond the object as seen from A
+        near = np.flatnonzero((np.einsum("ij,ij->i", off, off) <= gset["reach2"][rest])
+                              & (s_raw - gset["rbg"][rest] <= dC + rb))
+        if len(near) == 0:
+            return True
+        if len(near) > 4:
+            return False  # crowded (a hand around the ball): the rays decide
+        # the few others: a face plane of the box with A and the whole sphere outside it
+        g_near = gid[near]
+        X = np.asarray(data.geom_xmat)[g_near].reshape(-1, 3, 3)
+        xpos = xpos_all[g_near]
+        if gset["offset"] is not None:
+            xpos = xpos + np.einsum("nij,nj->ni", X, gset["offset"][rest[near]])
+        half = gset["half"][rest[near]]
+        al = np.einsum("nji,nj->ni", X, A - xpos)
+        cl = np.einsum("nji,nj->ni", X, C_w - xpos)
+        sep = ((al - half > 0) & (cl - half > rb)) | ((-al - half > 0) & (-cl - half > rb))
+        return bool(sep.any(axis=1).all())
+
+    def _static_planes(self, A: np.ndarray, gset):
+        """For the apex A (a light, a focal point): per geom welded to the world, the
+        planes of the (up to three) faces of its box that A lies more than 1 mm outside
+        (world normals, offsets n . x_face; unused slots never pass), so that ``_clear``
+        tests all of them with one product; the indices of those geoms and of the others."""
+        gid = gset["gid"]
+        # poses of world-welded geoms from the model alone (whatever state ``data`` is in)
+        X = np.asarray(self._static_data.geom_xmat)[gid].reshape(-1, 3, 3)
+        xpos = np.asarray(self._static_data.geom_xpos)[gid]
+        if gset["offset"] is not None:
+            xpos = xpos + np.einsum("nij,nj->ni", X, gset["offset"])
+        half = gset["half"]
+        al = np.einsum("nji,nj->ni", X, A - xpos)
+        sign = np.where(al >= 0.0, 1.0, -1.0)
+        usable = np.abs(al) - half > 1e-3  # (n, 3): A outside the face of this axis
+        ok = gset["static"] & usable.any(axis=1)
+        n = np.swapaxes(X, 1, 2) * sign[:, :, None]  # (n, 3 axes, 3): outward face normals
+        d = np.einsum("nij,nj->ni", n, xpos) + half
+        d[~usable] = np.inf
+        sel = np.flatnonzero(ok)
+        return n[sel].reshape(-1, 3).copy(), d[sel].copy(), sel, np.flatnonzero(~ok)
+
+    def _sphere_fast(self, data, k: int, obj: _Object, O: np.ndarray, R: np.ndarray, gain: float, C_w: np.ndarray):
+        """(box, codes) of a sphere: its keyed colour codes on its bounding box (h x w
+        uint8, 0 off the object or where it does not key), None if nothing keys.
+
+        The same model as ``_footprint`` + ``_colour`` (object-centre light vectors) +
+        keying + ``_occlusion``, evaluated on the box's pixel grid in a few whole-array
+        passes: every lighting term is a dot product of the normal n = (t d - c) / rho
+        with a fixed direction, i.e. linear in (t u, t v, t, 1), so one matrix product
+        gives all of them and a second one the three colour channels, already scaled to
+        the table's bins (module docstring, "Speed")."""
+        rho = self._rho[obj.geom]
+        w_c = C_w - O
+        c = R.T @ w_c
+        box = self._bbox_sphere(c, rho)
+        if box is None:
+            return None
+        r0, r1, c0, c1 = box
+        cz = c[2]
+        rho_e = rho - self._shrink * cz
+        if rho_e <= 0:
+            return None
+        u = self._u[c0:c1]
+        v = self._v[r0:r1]
+        b = (u * c[0])[None, :] + (v * c[1])[:, None]
+        b += cz
+        a = self._ray_a[r0:r1, c0:c1]
+        cc = c @ c
+        bb = b * b
+        hit = bb - a * (cc - rho_e * rho_e) >= 0.0
+        if not hit.any():
+            return None
+        h, w = hit.shape
+        hw = h * w
+        # the true sphere (not the shrunk one) is what is lit: ray parameter t per pixel
+        P4 = np.empty((4, h, w))
+        t = P4[2]
+        np.subtract(bb, a * (cc - rho * rho), out=t)
+        np.maximum(t, 0.0, out=t)
+        np.sqrt(t, out=t)
+        np.subtract(b, t, out=t)
+        np.divide(t, a, out=t)
+        np.multiply(t, u, out=P4[0])
+        np.multiply(t, v[:, None], out=P4[1])
+        P4[3] = 1.0
+        # lights at the object's centre (world frame), as _colour
+        L = self._lights
+        xl = np.asarray(data.light_xpos)
+        xd = np.asarray(data.light_xdir)
+        if not self._all_active:
+            xl, xd = xl[self._active_lights], xd[self._active_lights]
+        to_l = xl - C_w
+        dist = np.sqrt(np.einsum("ij,ij->i", to_l, to_l))
+        lv = to_l / dist[:, None]
+        cs = -np.einsum("ij,ij->i", lv, xd)
+        att = self._l_att
+        f = 1.0 / (att[:, 0] + att[:, 1] * dist + att[:, 2] * dist * dist)
+        spot_f = np.where(cs >= self._l_cos, np.maximum(cs, 0.0) ** self._l_exp, 0.0)
+        f = np.where(self._l_spot, f * spot_f, f)
+        if self._l_any_dir:
+            dl = self._l_dir
+            lv[dl] = -xd[dl]
+            f[dl] = 1.0
+        edge = []  # lights whose shadow edge crosses the object
+        for j in self._l_cast:
+            if not f[j] > 0:
+                continue
+            i_l = int(self._active_lights[j])
+            if not self._l_dir[j] and self._clear(data, xl[j], C_w, self._shadow_pre[obj.geom], ('light', j)):
+                continue  # nothing between the light and the object: lit (state 1)
+            state = self._shadow_state(data, obj, C_w, i_l)
+            if state == 0:
+                f[j] = 0.0
+            elif state < 0:  # one shadow ray per pixel, cast below
+                edge.append(j)
+        on = np.flatnonzero(f > 0)
+        n_on = len(on)
+        f_on = f[on]
+        rgba = obj.rgba
+        diffuse = self._l_diffuse[on] * rgba * f_on[:, None]  # (n_on, 3)
+        spec = self._l_specular[on] * obj.specular * f_on[:, None]
+        use_spec = self.params.specular and obj.specular > 0 and bool(spec.any())
+        head = L.head_active
+        # rows: diffuse per light on, headlight, ones (base), half vectors per light on
+        i_head = n_on
+        i_one = n_on + head
+        i_spec = i_one + 1
+        m = i_spec + (n_on if use_spec else 0)
+        D_w = np.zeros((m, 3))
+        D_w[:n_on] = lv[on]
+        if head:
+            D_w[i_head] = -R[:, 2]  # toward the camera along its line of sight
+        if use_spec:
+            view = -w_c / math.sqrt(float(w_c @ w_c))
+            hv = lv[on] + view
+            D_w[i_spec:] = hv / np.sqrt(np.einsum("ij,ij->i", hv, hv))[:, None]
+        E = np.empty((m, 4))
+        E[:, :3] = D_w @ R
+        E[:, 3] = -(D_w @ w_c)
+        E *= 1.0 / rho
+        E[i_one] = (0.0, 0.0, 0.0, 1.0)
+        X = E @ P4.reshape(4, hw)  # n . direction per pixel, and the ones row
+        np.maximum(X, 0.0, out=X)
+        for j in edge:
+            row = X[int(np.searchsorted(on, j))]
+            # pixels facing away from the light are dark with or without its shadow
+            need = np.flatnonzero(hit.ravel() & (row > 0.0))
+            if len(need):
+                P_w = O + P4[:3].reshape(3, hw)[:, need].T @ R.T
+                row[need[~self._lit_pixels(data, obj, xl[j], P_w)]] = 0.0
+        if use_spec:
+            Y = X[i_spec:]
+            _power_inplace(Y, 128.0 * obj.shininess)
+            Y *= X[:n_on] > 0.0
+        sg = self.params.sphere_light_gain
+        qg = gain * self._q_scale
+        K = np.empty((3, m))
+        K[:, :n_on] = diffuse.T * (sg * qg)
+        if head:
+            K[:, i_head] = L.head_diffuse * rgba * (sg * qg)
+        base = obj.emission * rgba + (L.ambient + (L.head_ambient if L.head_active else 0.0)) * rgba
+        K[:, i_one] = base * qg + self._q_off
+        if use_spec:
+            K[:, i_spec:] = spec.T * (sg * qg)
+        Q = K @ X
+        np.floor(Q, out=Q)
+        np.minimum(Q, self._q_max, out=Q)
+        np.maximum(Q, 0.0, out=Q)
+        code = self._lut.take((self._q_w @ Q).astype(np.intp)).reshape(h, w)
+        code *= hit
+        if not self._clear(data, O, C_w, self._occ_pre[k][obj.geom], ('cam', k)):
+            rr, cc = np.nonzero(code)
+            if len(rr):
+                hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0)
+                if hidden is not None:
+                    code[rr[hidden], cc[hidden]] = 0
+        return box, code
+
+    def _keyed_general(self, data, k: int, obj: _Object, O, R, gain: float):
+        """(box, codes) of any coloured object through _footprint and _colour."""
+        fp = self._footprint(data, obj, O, R)
+        if fp is None:
+            return None
+        box, hit, t, P, n, c = fp
+        rgb = self._colour(data, obj, O, R, P, n, c, gain)
+        s = self._shift
+        idx = ((rgb[:, 0] >> s).astype(np.intp) << (2 * self._bits)) | (
+            (rgb[:, 1] >> s).astype(np.intp) << self._bits) | (rgb[:, 2] >> s)
+        code = self._lut[idx]
+        on = code != 0
+        if not on.any():
+            return None
+        rr, cc = np.nonzero(hit)
+        rr = rr[on] + box[0]
+        cc = cc[on] + box[2]
+        code = code[on]
+        hidden = self._occlusion(data, k, obj, O, R, c, box, t[on], rr, cc)
+        if hidden is not None:
+            vis = ~hidden
+            rr, cc, code = rr[vis], cc[vis], code[vis]
+        grid = np.zeros((box[1] - box[0], box[3] - box[2]), np.uint8)
+        grid[rr - box[0], cc - box[2]] = code
+        return box, grid
+
+    def _in_window(self, data, O: np.ndarray, R: np.ndarray):
+        """Per coloured object: its world centre, or None where its bounding sphere lies
+        wholly behind the near plane or beyond a side of the window's view pyramid (then
+        no pixel of the window sees it)."""
+        C = np.asarray(data.geom_xpos)[self._obj_geoms]
+        cam = (C - O) @ R
+        rb = self._obj_rb
+        out_side = (cam @ self._side.T).max(axis=1) > rb
+        behind = cam[:, 2] + rb <= self._near
+        gone = out_side | behind
+        return [None if gone[i] else C[i] for i in range(len(gone))]
+
+    def _single_blob(self, mb: np.ndarray, r0: int, c0: int):
+        """(blob or None, pixels, edges) of a boolean mask (h x w, origin (r0, c0)) that
+        is one 8-connected set with one run of pixels per row (the footprint of a ball,
+        whole or cut by a lighting edge), in closed form from the runs; None when the
+        mask is not of that form (then the board's general analysis applies)."""
+        rows_on = mb.any(axis=1)
+        ri = np.flatnonzero(rows_on)
+        nr = len(ri)
+        if nr == 0 or int(ri[-1]) - int(ri[0]) + 1 != nr:
+            return None
+        mm = mb[ri[0] : ri[-1] + 1]
+        w = mm.shape[1]
+        # horizontal edges (outside the mask counts as unset): two per run
+        hx = (int(np.count_nonzero(mm[:, 1:] != mm[:, :-1])) + int(np.count_nonzero(mm[:, 0]))
+              + int(np.count_nonzero(mm[:, -1])))
+        if hx != 2 * nr:
+            return None
+        first = mm.argmax(axis=1).astype(float)
+        last = (w - 1.0) - mm[:, ::-1].argmax(axis=1)
+        lo = np.maximum(first[1:], first[:-1])
+        hi = np.minimum(last[1:], last[:-1])
+        ov = hi - lo
+        if nr > 1 and float(ov.min()) < -1.0:
+            return None  # two runs of consecutive rows do not touch: more than one blob
+        # moments: sums of 1, x, x^2 per row (one product), then over rows with 1, y, y^2
+        S = self._w_rows[:, :nr] @ (mm.astype(float) @ self._w_cols[:w])  # S[p, q] = sum y^p x^q
+        pixels = int(S[0, 0])
+        # vertical edges: the symmetric differences of consecutive runs, top and bottom runs
+        np.maximum(ov, -1.0, out=ov)
+        edges = hx + 2 * pixels - 2 * int(ov.sum() + (nr - 1))
+        if pixels < self.board_params.min_blob_pixels:
+            return None, pixels, edges
+        m00 = float(pixels)
+        m10 = float(S[0, 1])
+        m01 = float(S[1, 0])
+        mu20 = float(S[0, 2]) - m10 * m10 / m00
+        mu11 = float(S[1, 1]) - m10 * m01 / m00
+        mu02 = float(S[2, 0]) - m01 * m01 / m00
+        blob = blob_from_moments(m00, m10, m01, mu20, mu11, mu02, row0=r0 + int(ri[0]), col0=c0)
+        return blob, pixels, edges
+
+
     # --- per camera -------------------------------------------------------------------
 
     def _keyed(self, data: mujoco.MjData, k: int, gain: float):
-        """[(box, rows, cols, codes)] per coloured object with keyed pixels."""
+        """[(box, codes)] per coloured object with keyed pixels: codes is the box's
+        h x w uint8 colour codes (bit j = colour j), 0 where nothing keys."""
         if not 0 <= k < len(self.camera_ids):
             raise ValueError(f"camera index must be in [0, {len(self.camera_ids)}), got {k!r}")
         if self._lut is None:
             raise ValueError("keying needs a ColourTable: this FastCameras was built without one")
         O, R = self._pose(data, k)
         out = []
-        s = self._shift
-        for obj in self._objects:
-            fp = self._footprint(data, obj, O, R)
-            if fp is None:
+        for obj, C_w in zip(self._objects, self._in_window(data, O, R)):
+            if C_w is None:
                 continue
-            box, hit, t, P, n, c = fp
-            rgb = self._colour(data, obj, O, R, P, n, c, gain)
-            idx = ((rgb[:, 0] >> s).astype(np.intp) << (2 * self._bits)) | (
-                (rgb[:, 1] >> s).astype(np.intp) << self._bits) | (rgb[:, 2] >> s)
-            code = self._lut[idx]
-            on = code != 0
-            if not on.any():
-                continue
-            rr, cc = np.nonzero(hit)
-            rr = rr[on] + box[0]
-            cc = cc[on] + box[2]
-            code = code[on]
-            hidden = self._occlusion(data, k, obj, O, R, c, box, t[on], rr, cc)
-            if hidden is not None:
-                vis = ~hidden
-                rr, cc, code = rr[vis], cc[vis], code[vis]
-                if len(rr) == 0:
-                    continue
-            out.append((box, rr, cc, code))
+            if obj.kind == _SPHERE and self._fast_sphere:
+                r = self._sphere_fast(data, k, obj, O, R, gain, C_w)
+            else:
+                r = self._keyed_general(data, k, obj, O, R, gain)
+            if r is not None:
+                out.append(r)
         return out
 
     def object_pixels(
@@ -680,8 +1064,8 @@ class FastCameras:
         render of camera ``k`` (0-based), zero outside the usable window."""
         cm = self.camera_model
         img = np.zeros((cm.height, cm.width), np.uint8)
-        for _box, rr, cc, code in self._keyed(data, k, gain):
-            img[rr, cc] |= code
+        for (r0, r1, c0, c1), code in self._keyed(data, k, gain):
+            img[r0:r1, c0:c1] |= code
         return img
 
     def analyse(self, data: mujoco.MjData, k: int, gain: float = 1.0) -> FrameContent:
@@ -692,18 +1076,29 @@ class FastCameras:
         p = self.board_params
         if not keyed:
             return FrameContent(blobs={name: () for name in names}, pixels=0, edges=0)
-        r0 = min(b[0][0] for b in keyed)
-        r1 = max(b[0][1] for b in keyed)
-        c0 = min(b[0][2] for b in keyed)
-        c1 = max(b[0][3] for b in keyed)
-        roi = np.zeros((r1 - r0, c1 - c0), np.uint8)
-        for _box, rr, cc, code in keyed:
-            roi[rr - r0, cc - c0] |= code
+        if len(keyed) == 1:
+            (r0, _r1, c0, _c1), roi = keyed[0]
+        else:
+            r0 = min(b[0][0] for b in keyed)
+            r1 = max(b[0][1] for b in keyed)
+            c0 = min(b[0][2] for b in keyed)
+            c1 = max(b[0][3] for b in keyed)
+            roi = np.zeros((r1 - r0, c1 - c0), np.uint8)
+            for (br0, br1, bc0, bc1), code in keyed:
+                roi[br0 - r0 : br1 - r0, bc0 - c0 : bc1 - c0] |= code
         blobs: dict[str, tuple] = {}
         pixels = edges = 0
         single = len(names) == 1
         for j, name in enumerate(names):
             mask = roi if single else (roi & np.uint8(1 << j))
+            # one colour: codes are 0 or 1, so the mask is its own boolean view
+            res = self._single_blob(mask.view(bool) if single else mask != 0, r0, c0)
+            if res is not None:
+                blob, n_px, n_edges = res
+                blobs[name] = () if blob is None else (blob,)
+                pixels += n_px
+                edges += n_edges
+                continue
             n_px = int(np.count_nonzero(mask))
             if n_px == 0:
                 blobs[name] = ()
@@ -749,7 +1144,7 @@ class GeometricBoard:
         jitter = 0.0
         if p.jitter_sd_s > 0:
             cap = 3.0 * p.jitter_sd_s
-            jitter = float(np.clip(self.rng.normal(0.0, p.jitter_sd_s), -cap, cap))
+            jitter = min(max(float(self.rng.normal(0.0, p.jitter_sd_s)), -cap), cap)  # = np.clip
         work = max(0.0, compute_time(p, content.pixels, content.edges, content.n_blobs) + jitter)
         t_arrival = self.clock.finish(work, content.n_blobs)
         t = float(t_capture)

@@ -1,0 +1,344 @@
+"""Catching: the sequence of Fig. 4-1, run by the stack on the hardware interfaces.
+
+Blocks (2.2):
+
+* 400 Hz: the eyes (``behaviours.eyes.EyeSystem``) and the Talon's set points;
+* 200 Hz: this module's :meth:`Catcher.arm_update`: stereo samples from the eyes
+  are triangulated (eqs. 3.20-3.22) and mapped into the WAM frame by the
+  calibration (3.3); before release they feed the toss trigger (4.2.1), after
+  it the recursive fit (4.2.2, B.1). The arm starts toward the peak of the
+  toss with little data (4.3); once the fit has enough points the catch point
+  is chosen at every new fit (4.4) and a cubic path to it, matching the ball's
+  velocity scaled by alpha (4.5.2), is followed through the inverse kinematics
+  by the arm controller; the forearm turns so the fingers close across the
+  ball's path (4.6, B.2), the close command goes out ``close_lead`` before the
+  catch time, which is then frozen; the hand follows the ball's path for
+  0.05 s, then decelerates along it with force fields above the floor and
+  around the base (4.7). An uncatchable ball sends the arm home.
+
+Everything the catcher knows comes through the interfaces (gimbal and arm
+encoders, vision packets) and its own models; the twin's ground truth is
+only used by the experiment that judges the outcome.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from activecatch.control.wam_controllers import CartesianJointMapper
+from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
+from activecatch.config import DEFAULT, GRAVITY
+from activecatch.estimation.drag_fit import DragFit
+from activecatch.estimation.parabolic import ParabolicFit
+from activecatch.estimation.trigger import TossTrigger
+from activecatch.geometry import stereo
+from activecatch.hw.interfaces import Arm, Hand
+from activecatch.kinematics import wam as wam_kin
+from activecatch.planning.catch_point import CatchPlan, CatchPointParams, CatchPointPlanner
+from activecatch.planning.paths import (
+    ACCEL_LIMIT,
+    CubicPath,
+    PostCatchParams,
+    PostCatchPath,
+    SecondOrderFilterParams,
+    SecondOrderFilterPath,
+    clamp_acceleration,
+    plan_cubic_path,
+)
+from activecatch.planning.talon import forearm_angle
+
+
+@dataclass(frozen=True)
+class CatchPolicy:
+    """What a catcher does; ``POLICIES`` holds the named ones."""
+
+    name: str
+    eyes: EyeParams = THESIS_EYES
+    fit: str = "parabolic"  # "parabolic" (4.2.2) or "drag"
+    path: str = "cubic"  # "cubic" (catching, 4.5.2) or "filter" (snatching, 4.5.1)
+    triangulation: str = "closed_form"  # eqs. 3.20-3.22 ("closed_form") or two rays ("rays")
+    close_lead: float = DEFAULT.talon.finger_close_time  # 4.6: ~0.33 s before the catch
+    min_fit_points: int = 6  # fit points before the catch point is trusted (4.3)
+    eye_path_weight: float = 0.5  # weight of the fit in the eyes' reference (4.2.2)
+    eye_path_after_points: int = 10
+    planner: CatchPointParams = field(default_factory=CatchPointParams)
+    post_catch: PostCatchParams = field(default_factory=PostCatchParams)
+    filter_path: SecondOrderFilterParams = field(default_factory=SecondOrderFilterParams)
+    # trigger offsets (4.2.1, choose): the thrower lets go 0.09-0.13 m above the
+    # low point of the swing (sim.thrower), so 0.13 m fires at or just after release
+    trigger_dz: float = 0.13
+    trigger_dr: float = 0.10
+    replan_alpha_factor: float = 0.9
+    initial_motion_time: float = 0.35  # s to the first target of 4.3
+    catch_adaptation_gain: float = 5.0
+    # reduce alpha (4.5.2) also to keep the cubic within the 15 m/s^2 of 5.1
+    alpha_for_acceleration: bool = True
+    # command the arm this far ahead on its desired path: the 200 Hz hold and the
+    # velocity estimate make the arm lag by a few milliseconds (0 = as the thesis)
+    arm_lead: float = 0.0  # scale of the arm's adaptation gains during the catch (4.1.2)
+
+    def __post_init__(self) -> None:
+        if self.fit not in ("parabolic", "drag"):
+            raise ValueError(f"fit must be 'parabolic' or 'drag', got {self.fit!r}")
+        if self.path not in ("cubic", "filter"):
+            raise ValueError(f"path must be 'cubic' or 'filter', got {self.path!r}")
+        if self.triangulation not in ("closed_form", "rays"):
+            raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
+
+
+POLICIES: dict[str, CatchPolicy] = {
+    # as written in the thesis
+    "thesis": CatchPolicy("thesis"),
+    # the thesis's snatching: a second-order filter to the catch point, no velocity matching (4.1.1, 5.1)
+    "snatch": CatchPolicy("snatch", path="filter"),
+    # the team's best: latency-aware Kalman tracking, exact offsets, a drag-aware fit, two-ray triangulation
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", arm_lead=0.006),
+}
+
+
+def policy(name: str) -> CatchPolicy:
+    try:
+        return POLICIES[name]
+    except KeyError:
+        raise ValueError(f"unknown policy {name!r}; choose from {sorted(POLICIES)}") from None
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The stack's FEG-to-WAM transform, p_wam = R p_feg + t (3.3)."""
+
+    R: np.ndarray
+    t: np.ndarray
+    mount_offsets: tuple[np.ndarray, np.ndarray] | None = None  # known focal-point offsets (A.4)
+
+
+@dataclass
+class CatchLog:
+    """What happened, for plots and for judging the outcome."""
+
+    t_trigger: float | None = None
+    t_close: float | None = None
+    t_catch: float | None = None  # the frozen catch time
+    p_catch: np.ndarray | None = None
+    v_catch: np.ndarray | None = None
+    uncatchable_reason: str = ""
+    t_uncatchable: float | None = None
+    fit_points: int = 0
+    samples: list = field(default_factory=list)  # (t, p_wam measured)
+    constants: list = field(default_factory=list)  # (t, n_points, C_prb) Table 5.1
+    plans: list = field(default_factory=list)  # (t, t_catch, |p_catch|, catchable) Fig. 5-9
+    arm: list = field(default_factory=list)  # (t, p_desired, p_actual (FK of encoders), v_desired, a_desired)
+    phase: list = field(default_factory=list)  # (t, phase name)
+
+
+class Catcher:
+    """The catching sequence of Fig. 4-1 on an arm, a hand and the eyes."""
+
+    PHASES = ("waiting", "tracking", "catching", "closing", "matching", "decelerating", "home", "done")
+
+    def __init__(self, arm: Arm, hand: Hand, eyes: EyeSystem, calibration: Calibration,
+                 arm_controller, talon_servo, pol: CatchPolicy, q_home, half_baseline: float = DEFAULT.room.half_baseline):
+        self.arm, self.hand, self.eyes = arm, hand, eyes
+        self.cal = calibration
+        self.controller = arm_controller
+        self.talon = talon_servo
+        self.policy = pol
+        self.q_home = np.asarray(q_home, float)
+        self.half_baseline = half_baseline
+        self.trigger = TossTrigger(pol.trigger_dz, pol.trigger_dr)
+        self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit()
+        self.planner = CatchPointPlanner(pol.planner)
+        self.ik = CartesianJointMapper(self.q_home)
+        self._q_d = self.q_home.copy()
+        self.log = CatchLog()
+        self.phase = "waiting"
+        self._t_last: float | None = None
+        p0 = wam_kin.endpoint(self.q_home)
+        self._p_d, self._v_d, self._a_d = p0.copy(), np.zeros(3), np.zeros(3)
+        self._home_p = p0
+        self._path: CubicPath | None = None
+        self._filter: SecondOrderFilterPath | None = None
+        self._post: PostCatchPath | None = None
+        self._plan: CatchPlan | None = None
+        self._forearm = 0.0
+        self._eye_feed = False
+
+    # ------------------------------------------------------------ measurement
+    def _triangulate(self, q: np.ndarray) -> np.ndarray | None:
+        if self.policy.triangulation == "closed_form":
+            r = stereo.triangulate(q, self.half_baseline)
+        else:
+            r = stereo.triangulate_general(q, self.half_baseline, self.cal.mount_offsets)
+        if not r.valid:
+            return None
+        return self.cal.R @ r.p + self.cal.t
+
+    def _take_samples(self, t: float) -> bool:
+        """Triangulate the eyes' new stereo samples; True when the fit changed."""
+        changed = False
+        for s in self.eyes.pop_samples():
+            p = self._triangulate(s.q)
+            if p is None:
+                continue
+            if self.log.t_trigger is None:
+                if self.trigger.update(s.t, p):
+                    self.log.t_trigger = s.t
+                    self._set_phase(t, "tracking")
+                    if hasattr(self.controller, "set_adaptation_gain"):
+                        # large adaptation gains for the catch (4.1.2)
+                        self.controller.set_adaptation_gain(self.policy.catch_adaptation_gain)
+                else:
+                    continue
+            if self.log.t_catch is not None and s.t > self.log.t_catch:
+                continue  # the free flight ends at the catch
+            self.log.samples.append((s.t, p))
+            if self.fit.n_points and s.t <= self.fit.t_last:
+                continue
+            self.fit.update(s.t, p)
+            changed = True
+        if changed:
+            self.log.fit_points = self.fit.n_points
+            if isinstance(self.fit, ParabolicFit):
+                C = self.fit.constants_about(self.fit.t_first)
+            else:
+                C = self.fit.parabolic.constants_about(self.fit.t_first)
+            self.log.constants.append((t, self.fit.n_points, C))
+        return changed
+
+    def _ball_path(self):
+        fit = self.fit
+
+        class _Path:
+            def predict(self, t):
+                return fit.predict(t)
+
+        return _Path()
+
+    # ---------------------------------------------------------------- phases
+    def _set_phase(self, t: float, name: str) -> None:
+        self.phase = name
+        self.log.phase.append((t, name))
+
+    def _go_home(self, t: float, reason: str) -> None:
+        self.log.uncatchable_reason = reason
+        self.log.t_uncatchable = t
+        self._path = CubicPath.build(t, self._p_d, self._v_d, t + 0.8, self._home_p, np.zeros(3))
+        self._set_phase(t, "home")
+
+    def _plan_catch(self, t: float) -> None:
+        pol = self.policy
+        plan = self.planner.plan(self._ball_path(), t, self.fit.t_first)
+        self.log.plans.append((t, plan.t_catch, None if plan.p_catch is None else float(np.linalg.norm(plan.p_catch)),
+                               plan.catchable))
+        if not plan.catchable:
+            if self.phase in ("catching", "closing") or self.fit.n_points >= 2 * pol.min_fit_points:
+                self._go_home(t, plan.reason)
+            return
+        self._plan = plan
+        if pol.path == "cubic" and plan.t_catch > t + 0.01:
+            lim = pol.planner.limits
+            self._path = plan_cubic_path(t, self._p_d, self._v_d, plan.t_catch, plan.p_catch, plan.v_catch, lim,
+                                         alpha_factor=pol.replan_alpha_factor,
+                                         accel_limit=ACCEL_LIMIT if pol.alpha_for_acceleration else None)
+        elif self._filter is None:
+            self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
+        if self.phase == "tracking":
+            self._set_phase(t, "catching")
+
+    def _initial_motion(self, t: float) -> None:
+        """4.3: with little data, start toward the peak of the toss (gravity assumed)."""
+        if self.fit.n_points < 2:
+            return
+        p0, v0 = self.fit.predict(t)
+        t_peak = t + max(0.0, v0[2] / GRAVITY)
+        p_peak, _ = self.fit.predict(t_peak)
+        target = self._into_workspace(p_peak)
+        self._path = CubicPath.build(t, self._p_d, self._v_d, t + self.policy.initial_motion_time, target, np.zeros(3))
+
+    def _into_workspace(self, p: np.ndarray) -> np.ndarray:
+        lim = self.policy.planner.limits
+        p = np.asarray(p, float).copy()
+        r_xy = math.hypot(p[0], p[1])
+        if r_xy < lim.inner_radius + 0.05:
+            s = (lim.inner_radius + 0.05) / max(r_xy, 1e-6)
+            p[:2] *= s
+        p[2] = float(np.clip(p[2], lim.z_min + 0.1, lim.z_max - 0.1))
+        n = np.linalg.norm(p)
+        if n > 0.85 * lim.outer_radius:
+            p *= 0.85 * lim.outer_radius / n
+        return p
+
+    # ------------------------------------------------------------ the blocks
+    def arm_update(self, t: float) -> None:
+        """The 200 Hz arm block: estimation, planning, path, inverse kinematics, control."""
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        pol = self.policy
+        changed = self._take_samples(t)
+
+        if self.phase == "tracking":
+            if changed and self.fit.n_points >= pol.min_fit_points:
+                self._plan_catch(t)
+            elif changed and pol.path == "cubic":
+                self._initial_motion(t)
+        elif self.phase in ("catching", "closing"):
+            if changed:
+                self._plan_catch(t)
+            plan = self._plan
+            if self.phase == "catching" and plan is not None and t >= plan.t_catch - pol.close_lead:
+                self.planner.freeze(plan.t_catch)
+                self.log.t_close, self.log.t_catch = t, plan.t_catch
+                self.talon.close(t)
+                self._set_phase(t, "closing")
+            if self.phase == "closing" and plan is not None and t >= plan.t_catch:
+                self.log.p_catch, self.log.v_catch = plan.p_catch, plan.v_catch
+                self._post = PostCatchPath(self._ball_path(), plan.t_catch, pol.post_catch)
+                self._set_phase(t, "matching")
+        elif self.phase == "matching" and t >= self.log.t_catch + pol.post_catch.match_duration:
+            self._set_phase(t, "decelerating")
+
+        # feed the fitted path back into the eyes' trackers (4.2.2)
+        if not self._eye_feed and self.fit.n_points >= pol.eye_path_after_points and pol.eye_path_weight > 0:
+            R, tv = self.cal.R, self.cal.t
+            self.eyes.set_path_prediction(aim_path_in_joint_space(self.fit.predict, R, tv), pol.eye_path_weight)
+            self._eye_feed = True
+
+        # the desired Cartesian state now
+        if self.phase in ("matching", "decelerating") and self._post is not None:
+            p_d, v_d, a_d = self._post.sample(t)
+        elif self.phase in ("catching", "closing") and pol.path == "filter" and self._filter is not None \
+                and self._plan is not None:
+            hand_ball = float(np.linalg.norm(self._p_d - self.fit.predict(t)[0]))
+            p_d, v_d, a_d = self._filter.update(t, self._plan.p_catch, self._plan.v_catch, hand_ball)
+        elif self._path is not None:
+            tt = min(t, self._path.t2)
+            p_d, v_d, a_d = self._path.sample(tt)
+            if t > self._path.t2:
+                v_d, a_d = v_d * 0.0, a_d * 0.0
+        else:
+            p_d, v_d, a_d = self._p_d, np.zeros(3), np.zeros(3)
+        a_d = clamp_acceleration(a_d, ACCEL_LIMIT)
+        self._p_d, self._v_d, self._a_d = np.asarray(p_d, float), np.asarray(v_d, float), a_d
+
+        lead = pol.arm_lead
+        jd = self.ik.update(t, self._p_d + lead * self._v_d + 0.5 * lead * lead * self._a_d,
+                            self._v_d + lead * self._a_d, self._a_d)
+        q_d, qd_d, qdd_d = jd.q, jd.qd, jd.qdd
+        self._q_d = q_d
+        s = self.arm.read()
+        self.arm.command(self.controller.step(t, s.q, s.qd, q_d, qd_d, qdd_d))
+
+        # the Talon: fingers across the ball's path (4.6), from the catch velocity
+        if self.phase in ("catching",) and self._plan is not None and self._plan.v_catch is not None:
+            q_catch = self._q_d
+            self._forearm = forearm_angle(q_catch, self._plan.v_catch, fallback=self._forearm)
+            self.talon.set_forearm(self._forearm)
+        self.log.arm.append((t, self._p_d.copy(), wam_kin.endpoint(s.q), self._v_d.copy(), self._a_d.copy()))
+
+    def hand_update(self, t: float) -> None:
+        """The 400 Hz Talon set-point block."""
+        self.talon.update(t)
+

@@ -1,0 +1,290 @@
+"""The eyes at work: vision packets in, tracking references and FEG control out,
+and synchronised stereo measurements of the ball for the arm (3.4.3, 4.2.2).
+
+One :class:`EyeSystem` runs as the 400 Hz eye-control block (2.2):
+
+1. reads both gimbals and records their positions (the tracker's history, eq. 3.33);
+2. takes the vision packets that have arrived, turns each blob's pixel offset into
+   joint-angle offsets (eq. 3.32, small-angle or exact) and feeds that camera's
+   tracker (Table 3.1, or the Kalman tracker);
+3. pairs the two cameras' measurements of the same instant into a stereo sample
+   (joint angles of the ball's direction for both eyes); when one board skipped
+   the field (30 Hz overruns, 5.3.2) the other camera's last measurement is
+   carried to that instant with its tracker's velocity and acceleration (4.2.2);
+4. commands each gimbal: the tracker's reference (blended with the fitted path
+   when the arm's fit feeds it back, 4.2.2) goes to the low-level 2 kHz PD servo,
+   with the adaptive controller's model torque Y a^ as feed-forward, adapted
+   at 400 Hz (3.1.3).
+
+The arm side consumes :meth:`EyeSystem.pop_samples` and triangulates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from activecatch.config import DEFAULT, CameraModel
+from activecatch.control import feg_controllers as fc
+from activecatch.control import feg_dynamics as fd
+from activecatch.estimation.joint_tracker import EyeHistory, GeneralizedTracker, GeneralizedTrackerParams
+from activecatch.estimation.kalman_tracker import KalmanJointTracker, KalmanTrackerParams
+from activecatch.geometry import stereo
+from activecatch.hw.interfaces import Gimbal, VisionLink
+from activecatch.vision.packet import BlobPacket
+
+#: how close two cameras' capture stamps must be to count as the same field (s)
+SAME_FIELD_S = 1e-3
+
+
+@dataclass(frozen=True)
+class EyeParams:
+    """Choices of the eye subsystem; ``thesis`` and ``improved`` presets below."""
+
+    tracker: str = "thesis"  # "thesis" (Table 3.1) or "kalman"
+    offsets: str = "small_angle"  # eq. 3.32 ("small_angle") or the exact ray ("exact")
+    controller: str = "adaptive"  # "adaptive" (3.1.3) or "pd" (3.1.2) feed-forward
+    kp: tuple[float, float] = fc.DEFAULT_KP  # the 2 kHz servo's gains (N m/rad)
+    kd: tuple[float, float] = fc.DEFAULT_KD  # N m s/rad
+    lam: float = fc.DEFAULT_LAMBDA
+    gamma_scale: float = 1.0  # on top of feg_controllers.DEFAULT_GAMMA ("large gains during the catch")
+    max_carry_s: float = 0.04  # longest interval one camera's measurement is carried (4.2.2)
+    lost_after_s: float = 0.25  # no blob this long: the camera has lost the object
+    thesis_tracker: GeneralizedTrackerParams = field(default_factory=GeneralizedTrackerParams)
+    kalman_tracker: KalmanTrackerParams = field(default_factory=KalmanTrackerParams)
+
+    def __post_init__(self) -> None:
+        if self.tracker not in ("thesis", "kalman"):
+            raise ValueError(f"tracker must be 'thesis' or 'kalman', got {self.tracker!r}")
+        if self.offsets not in ("small_angle", "exact"):
+            raise ValueError(f"offsets must be 'small_angle' or 'exact', got {self.offsets!r}")
+        if self.controller not in ("adaptive", "pd"):
+            raise ValueError(f"controller must be 'adaptive' or 'pd', got {self.controller!r}")
+
+
+THESIS_EYES = EyeParams()
+IMPROVED_EYES = EyeParams(tracker="kalman", offsets="exact")
+
+
+@dataclass(frozen=True)
+class StereoSample:
+    """Both eyes' directions to the ball at one instant: q = (theta1..theta4), FEG joint space."""
+
+    t: float
+    q: np.ndarray
+    carried: bool  # one camera's measurement was carried to this instant
+
+
+@dataclass
+class _Camera:
+    index: int  # 1 or 2
+    gimbal: Gimbal
+    tracker: object
+    controller: fc.SlotineLiAdaptiveController
+    history: EyeHistory
+    measured: dict = field(default_factory=dict)  # capture time -> ball direction (tilt, pan)
+    last_seen: float | None = None  # arrival time of the last packet with a blob
+    packets: int = 0
+    blobs: int = 0
+
+
+class EyeSystem:
+    """The two FEGs tracking one coloured object (see the module docstring)."""
+
+    def __init__(
+        self,
+        gimbals: tuple[Gimbal, Gimbal],
+        link: VisionLink,
+        params: EyeParams = THESIS_EYES,
+        feg_model: fd.FegParams | None = None,
+        camera: CameraModel = DEFAULT.camera,
+        colour: str | None = None,
+    ):
+        self.params = params
+        self.link = link
+        self.camera = camera
+        self.colour = colour
+        a0 = fd.parameter_vector(feg_model) if feg_model is not None else np.zeros(fd.N_PARAMS)
+        gamma = np.array(fc.DEFAULT_GAMMA) * params.gamma_scale
+        self.cameras: list[_Camera] = []
+        for k, g in enumerate(gimbals):
+            if params.tracker == "thesis":
+                tracker = GeneralizedTracker(2, params.thesis_tracker)
+            else:
+                tracker = KalmanJointTracker(2, params.kalman_tracker)
+            ctrl = fc.SlotineLiAdaptiveController(kp=params.kp, kd=params.kd, lam=params.lam,
+                                                  gamma=gamma, a0=a0.copy())
+            self.cameras.append(_Camera(k + 1, g, tracker, ctrl, EyeHistory(2, 1024, 0.005)))
+        self._samples: list[StereoSample] = []
+        self._paired_until = -math.inf
+        self._hold: list[np.ndarray | None] = [None, None]
+        self.tracking = False
+        self.adapting = params.controller == "adaptive"
+        self.eye_hz = DEFAULT.rates.eye_control_hz
+
+    # ------------------------------------------------------------------ modes
+    def hold(self, q_feg) -> None:
+        """Hold the eyes at joint angles (theta1..theta4) and stop tracking."""
+        q = np.asarray(q_feg, float)
+        self._hold = [q[0:2].copy(), q[2:4].copy()]
+        self.tracking = False
+
+    def track(self) -> None:
+        """Follow the object with the trackers (packets drive the references)."""
+        self.tracking = True
+
+    def set_path_prediction(self, fn: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]] | None,
+                            weight: float) -> None:
+        """Feed the fitted ball path (in FEG joint space, 4 joints) into both
+        trackers' references with the given weight (4.2.2)."""
+        for k, cam in enumerate(self.cameras):
+            if fn is None:
+                cam.tracker.set_path_prediction(None)
+            else:
+                sl = slice(2 * k, 2 * k + 2)
+
+                def part(t, sl=sl):
+                    q, qd, qdd = fn(t)
+                    return q[sl], qd[sl], qdd[sl]
+
+                cam.tracker.set_path_prediction(part, weight)
+
+    # --------------------------------------------------------------- queries
+    def pop_samples(self) -> list[StereoSample]:
+        out, self._samples = self._samples, []
+        return out
+
+    def sees(self, t: float) -> bool:
+        """Both cameras have had the object in view within ``lost_after_s``."""
+        return all(c.last_seen is not None and t - c.last_seen <= self.params.lost_after_s for c in self.cameras)
+
+    def q_reported(self) -> np.ndarray:
+        return np.concatenate([c.gimbal.read().q for c in self.cameras])
+
+    # --------------------------------------------------------------- the block
+    def _offset(self, cam: _Camera, packet: BlobPacket) -> np.ndarray | None:
+        blob = packet.largest
+        if blob is None:
+            return None
+        cm = self.camera
+        if self.params.offsets == "small_angle":
+            # eq. 3.32 with pixel_arc = 1/f; rows grow downward, columns to the right
+            return np.array([-(blob.row - cm.cy) / cm.fy, -(blob.col - cm.cx) / cm.fx])
+        q_then = cam.history.at(packet.t_capture)
+        if q_then is None:
+            return None
+        tilt, pan = stereo.servo_exact(q_then[0], q_then[1], blob.col, blob.row, cm)
+        return np.array([tilt, pan]) - q_then
+
+    def _handle(self, packet: BlobPacket, t: float) -> None:
+        if self.colour is not None and packet.colour != self.colour:
+            return
+        cam = self.cameras[packet.camera - 1]
+        cam.packets += 1
+        offset = self._offset(cam, packet)
+        if offset is None:
+            cam.tracker.measure(packet.t_capture, packet.t_arrival, None)
+            return
+        q_then = cam.history.at(packet.t_capture)
+        if q_then is None:
+            return
+        cam.blobs += 1
+        cam.last_seen = packet.t_arrival
+        if self.tracking:
+            cam.tracker.measure(packet.t_capture, packet.t_arrival, offset)
+        cam.measured[packet.t_capture] = q_then + offset
+        while len(cam.measured) > 8:
+            del cam.measured[next(iter(cam.measured))]
+        self._pair()
+
+    @staticmethod
+    def _find(measured: dict, t: float) -> np.ndarray | None:
+        for tc, z in measured.items():
+            if abs(tc - t) <= SAME_FIELD_S:
+                return z
+        return None
+
+    def _carry(self, cam: _Camera, t: float) -> np.ndarray | None:
+        """This camera's nearest measurement carried to ``t`` with its tracker's
+        velocity and acceleration (4.2.2), if it is near enough in time."""
+        if not cam.measured or not cam.tracker.has_track:
+            return None
+        tc = min(cam.measured, key=lambda x: abs(x - t))
+        dt = t - tc
+        if abs(dt) > self.params.max_carry_s:
+            return None
+        _, v, a = cam.tracker.estimate(tc)
+        return cam.measured[tc] + v * dt + 0.5 * a * dt * dt
+
+    def _pair(self) -> None:
+        """Emit stereo samples, in time order, for every field both cameras
+        measured, or one measured while the other (an overrun, 5.3.2) went on
+        to a later field without it."""
+        c1, c2 = self.cameras
+        times = sorted(t for t in set(c1.measured) | set(c2.measured) if t > self._paired_until + SAME_FIELD_S)
+        for t in times:
+            z1, z2 = self._find(c1.measured, t), self._find(c2.measured, t)
+            carried = False
+            if z1 is None or z2 is None:
+                missing = c1 if z1 is None else c2
+                if not any(tc > t + SAME_FIELD_S for tc in missing.measured):
+                    break  # its packet for this field may still be on the way
+                z = self._carry(missing, t)
+                if z is None:
+                    self._paired_until = t
+                    continue
+                z1, z2, carried = (z, z2, True) if z1 is None else (z1, z, True)
+            self._samples.append(StereoSample(t, np.concatenate([z1, z2]), carried))
+            self._paired_until = t
+
+    def update(self, t: float) -> None:
+        """The 400 Hz eye-control block."""
+        states = [c.gimbal.read() for c in self.cameras]
+        for cam, s in zip(self.cameras, states):
+            cam.history.record(t, s.q)
+            cam.tracker.record_eye(t, s.q)
+        for packet in self.link.receive(t):
+            self._handle(packet, t)
+        # the set point is held for one 400 Hz period: aim it at the period's middle
+        mid_period = 0.5 / self.eye_hz
+        for k, (cam, s) in enumerate(zip(self.cameras, states)):
+            if self.tracking and cam.tracker.has_track:
+                q_d, qd_d, qdd_d = cam.tracker.reference(t + mid_period)
+            elif self._hold[k] is not None:
+                q_d, qd_d, qdd_d = self._hold[k], np.zeros(2), np.zeros(2)
+            else:
+                q_d, qd_d, qdd_d = s.q, np.zeros(2), np.zeros(2)
+            ctrl = cam.controller
+            _, _, _, qd_r, qdd_r = ctrl.reference(s.q, s.qd, q_d, qd_d, qdd_d)
+            if self.adapting:
+                ctrl.adapt(t, s.q, s.qd, q_d, qd_d, qdd_d)
+            tau_ff = fd.regressor(s.q, s.qd, qd_r, qdd_r) @ ctrl.a_hat
+            if self.params.controller == "pd":
+                tau_ff = fd.gravity_vector(s.q, ctrl.a_hat)
+            cam.gimbal.command_servo(q_d, qd_d, self.params.kp, self.params.kd, tau_ff)
+
+
+def aim_path_in_joint_space(path_wam: Callable[[float], tuple[np.ndarray, np.ndarray]],
+                            R_wam_feg: np.ndarray, p_wam_feg: np.ndarray):
+    """Turn a ball path in the WAM frame into the eyes' joint-space path (4.2.2):
+    positions through eqs. 3.23-3.25, velocities and accelerations through the
+    inverse Jacobians of A.3. Returns fn(t) -> (q, qd, qdd) or raises on invalid geometry."""
+
+    def fn(t: float):
+        p_wam, v_wam = path_wam(t)
+        eps = 1e-3
+        p2, v2 = path_wam(t + eps)
+        a_wam = (v2 - v_wam) / eps
+        p_feg = R_wam_feg.T @ (p_wam - p_wam_feg)
+        v_feg = R_wam_feg.T @ v_wam
+        a_feg = R_wam_feg.T @ a_wam
+        m = stereo.joint_motion(p_feg, v_feg, a_feg)
+        if not m.valid:
+            raise ValueError(m.reason)
+        return m.q, m.qd, m.qdd
+
+    return fn
+

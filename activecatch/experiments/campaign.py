@@ -1,0 +1,198 @@
+"""A catching campaign: N seeded tosses, success rate and misses by mode (5.2).
+
+The thesis reports a success rate of 70-80 %, 53 of 75 in one run with 14 in
+a row, and every failure a ball that hit the hand or slipped through the
+closing fingers (5.2). ``run_campaign`` measures the same numbers for a
+policy of the twin.
+
+Toss ``i`` of a campaign with seed ``S`` gets the toss seed
+``toss_seed(S, i)``: the first 32-bit word of ``SeedSequence(S, spawn_key=(i,))``
+(the i-th child of ``SeedSequence(S)``). The seed is a property of the index
+only, so any toss can be replayed alone with ``activecatch catch --seed <toss
+seed>``, and the results do not depend on the number of workers.
+
+Files: ``results.jsonl`` gets one line per toss as soon as it finishes (a
+crash loses nothing) and is rewritten in index order at the end;
+``summary.json`` is written at the end. Wall-clock time is measured only to
+report the simulation's speed (``sim_per_wall``); no result depends on it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
+POLICY_NAMES = ("thesis", "improved", "snatch")
+ERROR_MODE = "error"  # a toss whose simulation raised: counted as not caught
+
+
+def toss_seed(seed: int, index: int) -> int:
+    """Seed of toss ``index`` of a campaign with seed ``seed`` (non-negative ints)."""
+    seed, index = int(seed), int(index)
+    if seed < 0 or index < 0:
+        raise ValueError(f"seed and index must be non-negative, got seed={seed}, index={index}")
+    return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1, dtype=np.uint32)[0])
+
+
+def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval for k successes in n trials:
+    (p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n), p = k/n."""
+    k, n = int(k), int(n)
+    if n <= 0 or not 0 <= k <= n:
+        raise ValueError(f"need 0 <= k <= n and n > 0, got k={k}, n={n}")
+    p = k / n
+    zz = z * z
+    centre = (p + zz / (2 * n)) / (1 + zz / n)
+    half = z * math.sqrt(p * (1 - p) / n + zz / (4 * n * n)) / (1 + zz / n)
+    # at k = 0 and k = n the bound is exactly 0 or 1; keep rounding from moving it
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def longest_run(flags) -> int:
+    """Longest run of consecutive True values (5.2: "a lengthy sequence of 14")."""
+    best = cur = 0
+    for f in flags:
+        cur = cur + 1 if f else 0
+        best = max(best, cur)
+    return best
+
+
+def check_policy(policy: str) -> str:
+    if policy not in POLICY_NAMES:
+        raise ValueError(f"policy must be one of {', '.join(POLICY_NAMES)}, got {policy!r}")
+    return policy
+
+
+# ----------------------------------------------------------------- workers
+def init_worker() -> None:
+    """Worker start-up: headless rendering before anything imports MuJoCo."""
+    os.environ["MUJOCO_GL"] = "egl"
+
+
+def catch_worker(seed: int, policy: str) -> dict:
+    """One toss of a campaign: ``summarise(simulate_catch(seed, policy, record=False))``."""
+    from activecatch.experiments.catch import simulate_catch, summarise
+
+    return summarise(simulate_catch(seed, policy, record=False))
+
+
+def _run_one(fn: Callable[[int, str], dict], index: int, seed: int, policy: str) -> dict:
+    head = {"index": index, "toss_seed": seed}
+    try:
+        return {**head, **fn(seed, policy)}
+    except Exception as err:  # one bad toss must not lose the campaign; it is recorded and counted
+        return {**head, "seed": seed, "policy": policy, "caught": False, "failure_mode": ERROR_MODE,
+                "error": f"{type(err).__name__}: {err}", "sim_seconds": 0.0}
+
+
+def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
+               progress: bool = True, desc: str | None = None) -> list[dict]:
+    """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
+    context; one worker runs in this process). Each result line goes to
+    ``results_path`` (JSON lines) as it arrives; at the end the file is
+    rewritten in index order. Returns the results in index order."""
+    if workers <= 0:
+        raise ValueError(f"workers must be positive, got {workers}")
+    results_path = Path(results_path)
+    results_path.parent.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(seeds), desc=desc or policy, unit="toss", file=sys.stderr, disable=not progress)
+    done: dict[int, dict] = {}
+    try:
+        with results_path.open("w") as fh:
+            def keep(res: dict) -> None:
+                done[res["index"]] = res
+                fh.write(json.dumps(res) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+                bar.update(1)
+                bar.set_postfix(caught=sum(bool(r.get("caught")) for r in done.values()))
+
+            if workers == 1 or len(seeds) <= 1:
+                for i, s in enumerate(seeds):
+                    keep(_run_one(fn, i, s, policy))
+            else:
+                ctx = get_context("spawn")
+                with ProcessPoolExecutor(max_workers=min(workers, len(seeds)), mp_context=ctx,
+                                         initializer=init_worker) as pool:
+                    pending = {pool.submit(_run_one, fn, i, s, policy) for i, s in enumerate(seeds)}
+                    while pending:
+                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                        for fut in finished:
+                            keep(fut.result())  # a dead worker (BrokenProcessPool) raises here, lines kept
+    finally:
+        bar.close()
+    ordered = [done[i] for i in range(len(seeds))]
+    tmp = results_path.with_suffix(".jsonl.tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in ordered))
+    os.replace(tmp, results_path)
+    return ordered
+
+
+# ---------------------------------------------------------------- summary
+def summarise_results(results: list[dict]) -> dict:
+    """Success rate with its Wilson 95 % interval, misses by mode, longest run of catches."""
+    from activecatch.experiments.catch import MISS_MODES
+
+    n = len(results)
+    caught = sum(bool(r["caught"]) for r in results)
+    modes = {m: 0 for m in MISS_MODES}
+    for r in results:
+        if not r["caught"]:
+            m = r.get("failure_mode") or "unknown"
+            modes[m] = modes.get(m, 0) + 1
+    lo, hi = wilson_interval(caught, n)
+    return {
+        "tosses": n,
+        "caught": caught,
+        "success_rate": caught / n,
+        "ci95": [lo, hi],
+        "misses_by_mode": modes,
+        "errors": sum(r.get("failure_mode") == ERROR_MODE for r in results),
+        "longest_catch_run": longest_run(bool(r["caught"]) for r in results),
+        "sim_seconds": float(sum(float(r.get("sim_seconds") or 0.0) for r in results)),
+    }
+
+
+def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, progress: bool = True) -> dict:
+    """N seeded tosses of ``policy`` on W processes; writes ``results.jsonl`` and
+    ``summary.json`` in ``out_dir`` and returns the summary (5.2)."""
+    tosses, seed, workers = int(tosses), int(seed), int(workers)
+    check_policy(policy)
+    if tosses <= 0:
+        raise ValueError(f"tosses must be positive, got {tosses}")
+    if workers <= 0:
+        raise ValueError(f"workers must be positive, got {workers}")
+    if seed < 0:
+        raise ValueError(f"seed must be non-negative, got {seed}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = [toss_seed(seed, i) for i in range(tosses)]
+    t0 = time.perf_counter()  # speed report only
+    results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress)
+    wall = time.perf_counter() - t0
+    summary = summarise_results(results)
+    summary.update(
+        wall_seconds=wall,
+        sim_per_wall=summary["sim_seconds"] / wall if wall > 0 else None,
+        policy=policy,
+        seed=seed,
+        workers=workers,
+        toss_seeds="toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
+        results="results.jsonl",
+    )
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,294 @@
+"""One toss, caught or not: the twin, its noise, the stack, and the physical outcome.
+
+``simulate_catch(seed, policy)`` builds the world of one toss from one seed:
+the thrower's toss, the eyes' joint errors (homing, gear ratio, focal-point
+mounting: ``sim.feg_errors``), the vision boards' latency and overruns, and
+the stack's calibration, made by the thesis's 13-point planar fit (3.3.2) on
+measurements with those errors. It runs the catcher of
+``behaviours.catching`` until 0.6 s after the close command and judges the
+outcome from the contact physics: a toss is caught when the ball is held
+between the fingers (in contact with both) and moves with the hand 0.5 s
+after the close command, off the floor. Every miss gets a mode.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from activecatch.behaviours.catching import Calibration, Catcher, CatchLog, policy as get_policy
+from activecatch.behaviours.eyes import EyeSystem
+from activecatch.calibration.fit import fit_planar
+from activecatch.config import DEFAULT
+from activecatch.control.feg_dynamics import FegParams
+from activecatch.control.talon_servo import TalonServo
+from activecatch.control.hold import TALON_HOLD_GAINS
+from activecatch.geometry import stereo
+from activecatch.kinematics import wam as wam_kin
+from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
+from activecatch.sim.thrower import sample_toss
+from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
+from activecatch.sim.vision_link import TwinVisionLink
+
+MISS_MODES = ("hit the hand", "passed through the fingers", "out of reach", "judged uncatchable", "lost by the eyes")
+HELD_AFTER_CLOSE = 0.5  # s (issue: held 0.5 s after closing)
+
+
+def toss_streams(seed: int) -> dict[str, np.random.Generator]:
+    """Independent random streams of one toss, all from its seed."""
+    names = ("errors", "vision", "calibration", "cable")
+    kids = np.random.SeedSequence([int(seed), 7919]).spawn(len(names))
+    return {n: np.random.default_rng(k) for n, k in zip(names, kids)}
+
+
+def calibration_points_wam(n: int = 13) -> np.ndarray:
+    """13 points across the arm's catching workspace (3.3.2), WAM frame."""
+    pts = []
+    for i in range(n):
+        az = math.radians(-60 + 120 * (i % 5) / 4) + math.pi  # toward the thrower (-x)
+        r = 0.45 + 0.15 * ((i // 5) % 3)
+        z = -0.2 + 0.5 * ((i * 7) % 13) / 12
+        pts.append([r * math.cos(az), r * math.sin(az), z])
+    return np.array(pts)
+
+
+def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
+                      centroid_noise_px: float = 0.5, wam_noise: float = 0.003) -> tuple[Calibration, dict]:
+    """The thesis's cross calibration as the stack would have measured it (3.3.2):
+    the eyes, with their joint errors, centre the ball held at 13 WAM points
+    (aim through the real, offset cameras plus centroid noise), triangulate
+    with eqs. 3.20-3.22, and fit eqs. 3.29-3.31 against the WAM's own
+    positions (resolver noise). Geometric: no physics is stepped."""
+    room, cam = twin.config.room, twin.config.camera
+    p_wam = calibration_points_wam()
+    feg_meas, wam_meas = [], []
+    offsets = errors.mount_offsets_pair()
+    for p in p_wam:
+        p_feg = room.world_to_feg(room.wam_to_world(p))
+        q_true = stereo.aim_general(p_feg, room.half_baseline, offsets)
+        if not q_true.valid:
+            continue
+        noise = rng.normal(0.0, centroid_noise_px, 4) * np.array([1 / cam.fy, 1 / cam.fx, 1 / cam.fy, 1 / cam.fx])
+        q_rep = errors.reported_from_true(q_true.q + noise)
+        r = stereo.triangulate(q_rep, room.half_baseline)
+        if r.valid:
+            feg_meas.append(r.p)
+            wam_meas.append(p + rng.normal(0.0, wam_noise, 3))
+    feg_meas, wam_meas = np.array(feg_meas), np.array(wam_meas)
+    R, t = fit_planar(feg_meas, wam_meas)
+    resid = wam_meas - (feg_meas @ R.T + t)
+    info = {"points": len(feg_meas), "sum_sq_error_m2": float((resid**2).sum()),
+            "mean_error_m": float(np.linalg.norm(resid, axis=1).mean())}
+    return Calibration(R, t, offsets), info
+
+
+_WAM_PRIOR: np.ndarray | None = None
+
+
+def wam_prior() -> np.ndarray:
+    """The stack's prior for the arm's parameters: the CAD model of wam.xml
+    (masses and shapes) with the hand open, no payload."""
+    global _WAM_PRIOR
+    if _WAM_PRIOR is None:
+        from activecatch.control import wam_controllers as wc
+        from activecatch.control import wam_dynamics as wd
+
+        _WAM_PRIOR = wc.parameters_of(wd.WamParams.from_mjcf(wd.load_wam_model()))
+    return _WAM_PRIOR.copy()
+
+
+def make_arm_controller(name: str = "adaptive"):
+    """The WAM's controller (2.1.1): Slotine-Li adaptive from the CAD prior
+    ("adaptive"), or PD with the prior's gravity ("pd")."""
+    from activecatch.control import wam_controllers as wc
+    from activecatch.control import wam_dynamics as wd
+
+    if name == "pd":
+        return wc.WamPDController(wd.WamModel(wd.WamParams.from_mjcf(wd.load_wam_model())))
+    if name != "adaptive":
+        raise ValueError(f"arm controller must be 'adaptive' or 'pd', got {name!r}")
+    return wc.WamAdaptiveController(wam_prior())
+
+
+@dataclass
+class CatchRecord:
+    seed: int
+    policy: str
+    caught: bool
+    mode: str | None
+    log: CatchLog
+    truth: dict  # ground-truth series for plots
+    calibration: dict
+    sim_seconds: float
+    toss: object
+
+
+def _geom_ids(model, prefix: str) -> set[int]:
+    return {i for i in range(model.ngeom)
+            if (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "").startswith(prefix)}
+
+
+def _ball_contacts(twin: Twin, geoms: set[int]) -> set[int]:
+    ball = twin.ix.ball_geom
+    out = set()
+    d = twin.data
+    for k in range(d.ncon):
+        c = d.contact[k]
+        if c.geom1 == ball and c.geom2 in geoms:
+            out.add(int(c.geom2))
+        elif c.geom2 == ball and c.geom1 in geoms:
+            out.add(int(c.geom1))
+    return out
+
+
+def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
+                   eye_errors: bool = True) -> CatchRecord:
+    pol = get_policy(policy)
+    streams = toss_streams(seed)
+    toss = sample_toss(seed)
+    twin = Twin()
+    twin.set_toss(toss)
+    twin.reset(WAM_HOME, TALON_OPEN)
+    errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
+    gimbals = apply_feg_errors(twin, errors)
+    cal, cal_info = stack_calibration(twin, errors, streams["calibration"])
+
+    # the eyes start on the ball in the thrower's hand (the game's search finds it there, 4.8)
+    q_true = stereo.aim_general(twin.world_to_feg(twin.ball_position()), twin.config.room.half_baseline,
+                                errors.mount_offsets_pair()).q
+    for i, g in enumerate(gimbals):
+        g.set_q(q_true[2 * i : 2 * i + 2])
+    link = TwinVisionLink(twin, "fast", seed=int(streams["vision"].integers(2**31)))
+    eyes = EyeSystem(gimbals, link, pol.eyes, FegParams.from_mjcf(twin.model, "feg1_"))
+    eyes.track()
+    talon = TalonServo(twin.hand, device_servo=True)
+    talon.open()
+    catcher = Catcher(twin.arm, twin.hand, eyes, cal, make_arm_controller("adaptive"), talon, pol, WAM_HOME)
+
+    rates = twin.config.rates
+    link.attach(twin.loop)
+    twin.loop.add_block("eyes", rates.eye_control_hz, eyes.update)
+    twin.loop.add_block("hand", rates.eye_control_hz, catcher.hand_update)
+    twin.loop.add_block("arm", rates.arm_control_hz, catcher.arm_update)
+
+    finger_geoms = _geom_ids(twin.model, "talon_finger1") | _geom_ids(twin.model, "talon_finger2")
+    f1, f2 = _geom_ids(twin.model, "talon_finger1"), _geom_ids(twin.model, "talon_finger2")
+    hand_geoms = _geom_ids(twin.model, "talon_") | _geom_ids(twin.model, "wam_link")
+    truth = {"t": [], "ball": [], "hand": []}
+    first_hand_contact = [None]
+    centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
+
+    def observe(t: float) -> None:
+        if record:
+            truth["t"].append(t)
+            truth["ball"].append(twin.world_to_wam(twin.ball_position()))
+            truth["hand"].append(twin.world_to_wam(twin.data.site_xpos[centre]))
+        if first_hand_contact[0] is None and t > toss.t_release and _ball_contacts(twin, hand_geoms):
+            first_hand_contact[0] = t
+
+    twin.loop.add_block("observe", 200.0, observe)
+    t_end_max = toss.t_release + 2.5
+
+    def finished() -> bool:
+        log = catcher.log
+        if log.t_close is not None:
+            return twin.time >= log.t_close + HELD_AFTER_CLOSE + 0.1
+        if catcher.phase == "home":
+            return twin.time >= (log.t_uncatchable or 0) + 0.3
+        return twin.time >= t_end_max
+
+    recorder = None
+    if video_path is not None:
+        from activecatch.sim.render import FegCameras, VideoRecorder
+
+        cams = FegCameras(twin.model, twin.ix.feg_cameras)
+        recorder = VideoRecorder(twin.model, video_path, twin.ix.overview_camera)
+        twin.loop.add_block("eye_frames", 30.0, lambda t: recorder.set_eye_images([f.image for f in cams.capture(twin.data)]))
+        twin.loop.add_block("video", 30.0, lambda t: recorder.write(
+            twin.data, f"seed {seed}  {pol.name}  t = {t - toss.t_release:+.2f} s  {catcher.phase}"))
+    held = False
+    try:
+        while not finished():
+            twin.loop.run_until(twin.time + 0.05)
+            log = catcher.log
+            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE and not held:
+                held = _judge_held(twin, f1, f2, centre)
+                break
+    finally:
+        if recorder is not None:
+            recorder.close()
+            cams.close()
+    log = catcher.log
+    mode = None if held else _miss_mode(catcher, eyes, twin, first_hand_contact[0], toss)
+    sim_seconds = twin.time
+    truth = {k: np.array(v) for k, v in truth.items()}
+    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss)
+
+
+def _judge_held(twin: Twin, f1: set[int], f2: set[int], centre: int) -> bool:
+    """Held: the ball touches both fingers, is off the floor, and moves with the hand."""
+    c = _ball_contacts(twin, f1 | f2)
+    on_both = bool(c & f1) and bool(c & f2)
+    floor = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    on_floor = bool(_ball_contacts(twin, {floor}))
+    v_ball = twin.ball_velocity()
+    vel = np.zeros(6)
+    mujoco.mj_objectVelocity(twin.model, twin.data, mujoco.mjtObj.mjOBJ_SITE, centre, vel, 0)
+    moves_with_hand = np.linalg.norm(v_ball - vel[3:]) < 0.3
+    return on_both and not on_floor and moves_with_hand
+
+
+def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: float | None, toss) -> str:
+    log = catcher.log
+    if log.t_close is None:
+        if log.t_trigger is None or log.fit_points < catcher.policy.min_fit_points:
+            return "lost by the eyes"
+        if log.uncatchable_reason:
+            return "judged uncatchable"
+        return "lost by the eyes"
+    # did the hand get to the catch point at the catch time?
+    arm = log.arm
+    if log.t_catch is not None and arm:
+        ts = np.array([a[0] for a in arm])
+        i = int(np.argmin(np.abs(ts - log.t_catch)))
+        if np.linalg.norm(arm[i][2] - log.p_catch) > 0.05 if log.p_catch is not None else False:
+            return "out of reach"
+    if first_contact is not None and log.t_catch is not None and first_contact < log.t_catch - 0.02:
+        return "hit the hand"
+    return "passed through the fingers"
+
+
+def summarise(rec: CatchRecord) -> dict:
+    log = rec.log
+    C = log.constants[-1][2].tolist() if log.constants else None
+    return {
+        "seed": rec.seed,
+        "policy": rec.policy,
+        "caught": rec.caught,
+        "failure_mode": rec.mode,
+        "t_release": rec.toss.t_release,
+        "t_trigger": log.t_trigger,
+        "t_close": log.t_close,
+        "catch_time": log.t_catch,
+        "catch_time_after_release": None if log.t_catch is None else log.t_catch - rec.toss.t_release,
+        "catch_point_wam": None if log.p_catch is None else log.p_catch.tolist(),
+        "fit_points": log.fit_points,
+        "fit_constants": C,
+        "uncatchable_reason": log.uncatchable_reason or None,
+        "calibration": rec.calibration,
+        "sim_seconds": rec.sim_seconds,
+    }
+
+
+def run(seed: int, policy: str, out_dir, video: bool = True) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rec = simulate_catch(seed, policy, record=True, video_path=(out / "catch.mp4") if video else None)
+    summary = summarise(rec)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,132 @@
+"""Campaign runner: Wilson interval by hand, seeds by index, W-independence, replay."""
+
+import json
+
+import numpy as np
+import pytest
+
+from activecatch.experiments import campaign
+from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
+from activecatch.experiments.catch import MISS_MODES
+
+
+def test_wilson_interval_by_hand():
+    # 53 of 75 (5.2): p = 0.706667, z^2 = 3.841459
+    # centre = (p + z^2/150) / (1 + z^2/75) = 0.732276 / 1.051219 = 0.696597
+    # half = z sqrt(p(1-p)/75 + z^2/22500) / 1.051219 = 1.959964 * 0.054171 / 1.051219 = 0.101002
+    lo, hi = wilson_interval(53, 75)
+    assert lo == pytest.approx(0.595596, abs=2e-6)
+    assert hi == pytest.approx(0.797599, abs=2e-6)
+    # no successes: lower bound 0, upper z^2/n / (1 + z^2/n) = 0.384146 / 1.384146
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.277533, abs=2e-6)
+    lo2, hi2 = wilson_interval(10, 10)  # mirror image
+    assert lo2 == pytest.approx(1 - hi) and hi2 == 1.0
+    for k, n in ((-1, 5), (6, 5), (0, 0)):
+        with pytest.raises(ValueError):
+            wilson_interval(k, n)
+
+
+def test_toss_seeds_are_the_spawned_children():
+    children = np.random.SeedSequence(12).spawn(5)
+    assert [toss_seed(12, i) for i in range(5)] == [int(c.generate_state(1, np.uint32)[0]) for c in children]
+    assert len({toss_seed(0, i) for i in range(200)}) == 200
+    assert toss_seed(0, 3) != toss_seed(1, 3)
+    with pytest.raises(ValueError):
+        toss_seed(-1, 0)
+
+
+def test_longest_run():
+    assert longest_run([True, True, False, True, True, True, False]) == 3
+    assert longest_run([]) == 0 and longest_run([False]) == 0
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="policy"):
+        run_campaign(2, 0, "juggle", 1, tmp_path)
+    with pytest.raises(ValueError, match="tosses"):
+        run_campaign(0, 0, "thesis", 1, tmp_path)
+    with pytest.raises(ValueError, match="workers"):
+        run_campaign(2, 0, "thesis", 0, tmp_path)
+
+
+@pytest.fixture(scope="module")
+def two_campaigns(tmp_path_factory):
+    out1, out2 = tmp_path_factory.mktemp("w1"), tmp_path_factory.mktemp("w2")
+    s1 = run_campaign(4, 5, "thesis", 1, out1, progress=False)
+    s2 = run_campaign(4, 5, "thesis", 2, out2, progress=False)
+    return (out1, s1), (out2, s2)
+
+
+def test_results_do_not_depend_on_workers(two_campaigns):
+    (out1, s1), (out2, s2) = two_campaigns
+    lines1 = (out1 / "results.jsonl").read_text().splitlines()
+    lines2 = (out2 / "results.jsonl").read_text().splitlines()
+    assert len(lines1) == 4 and lines1 == lines2
+    rows = [json.loads(x) for x in lines1]
+    assert [r["index"] for r in rows] == [0, 1, 2, 3]
+    assert [r["toss_seed"] for r in rows] == [toss_seed(5, i) for i in range(4)]
+    for key in ("tosses", "caught", "success_rate", "ci95", "misses_by_mode", "sim_seconds", "longest_catch_run"):
+        assert s1[key] == s2[key], key
+    assert s1["workers"] == 1 and s2["workers"] == 2
+
+
+def test_no_toss_raised(two_campaigns):
+    (out, s), _ = two_campaigns
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    errors = [f"toss {r['index']} (seed {r['toss_seed']}): {r['error']}" for r in rows if "error" in r]
+    assert not errors and s["errors"] == 0, "; ".join(errors)
+
+
+def test_summary_is_consistent_with_the_lines(two_campaigns):
+    (out, s), _ = two_campaigns
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk["tosses"] == 4 and on_disk["policy"] == "thesis" and on_disk["seed"] == 5
+    caught = sum(r["caught"] for r in rows)
+    assert on_disk["caught"] == caught and on_disk["success_rate"] == caught / 4
+    assert tuple(on_disk["ci95"]) == pytest.approx(wilson_interval(caught, 4))
+    assert sum(on_disk["misses_by_mode"].values()) == 4 - caught
+    assert set(MISS_MODES) <= set(on_disk["misses_by_mode"])
+    for r in rows:
+        if not r["caught"]:
+            assert r["failure_mode"] in MISS_MODES + (campaign.ERROR_MODE,)
+    assert on_disk["sim_seconds"] == pytest.approx(sum(r["sim_seconds"] for r in rows))
+    assert on_disk["sim_seconds"] > 4 * 0.5 and on_disk["sim_per_wall"] > 0
+
+
+def test_a_toss_seed_replays_its_line(two_campaigns):
+    (out, _), _ = two_campaigns
+    row = json.loads((out / "results.jsonl").read_text().splitlines()[2])
+    # replayed alone, as toss 0 of nothing: the same line but for the index (a raising toss raises again)
+    replay = json.loads(json.dumps(campaign._run_one(catch_worker, 0, row["toss_seed"], "thesis")))
+    assert {**row, "index": 0} == replay
+
+
+def test_a_raising_toss_is_recorded_not_fatal(tmp_path, monkeypatch):
+    def work(seed, policy):
+        if seed == 2:
+            raise RuntimeError("boom")
+        return {"seed": seed, "policy": policy, "caught": seed % 2 == 1, "failure_mode": None if seed % 2
+                else "hit the hand", "sim_seconds": 1.0}
+
+    res = campaign.run_tosses([0, 1, 2, 3], "thesis", 1, tmp_path / "r.jsonl", fn=work, progress=False)
+    assert [r["caught"] for r in res] == [False, True, False, True]
+    assert res[2]["failure_mode"] == campaign.ERROR_MODE and "boom" in res[2]["error"]
+    s = campaign.summarise_results(res)
+    assert s["errors"] == 1 and s["misses_by_mode"]["hit the hand"] == 1 and s["caught"] == 2
+    assert len((tmp_path / "r.jsonl").read_text().splitlines()) == 4
+
+
+def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):
+    path = tmp_path / "r.jsonl"
+
+    def work(seed, policy):
+        if seed == 2:
+            assert len(path.read_text().splitlines()) == 2  # tosses 0 and 1 already written
+            raise KeyboardInterrupt  # not an Exception: ends the campaign like a crash would
+        return {"seed": seed, "policy": policy, "caught": True, "failure_mode": None, "sim_seconds": 1.0}
+
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run_tosses([0, 1, 2, 3], "thesis", 1, path, fn=work, progress=False)
+    assert [json.loads(x)["index"] for x in path.read_text().splitlines()] == [0, 1]

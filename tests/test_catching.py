@@ -1,0 +1,50 @@
+"""The catching sequence end to end in the twin: outcomes decided by the physics."""
+
+import numpy as np
+import pytest
+
+from activecatch.behaviours.catching import POLICIES, CatchPolicy, policy
+from activecatch.experiments.catch import MISS_MODES, simulate_catch, summarise, toss_streams
+
+
+def test_policies_exist_and_bad_names_are_refused():
+    assert {"thesis", "improved", "snatch"} <= set(POLICIES)
+    assert policy("thesis").path == "cubic" and policy("snatch").path == "filter"
+    with pytest.raises(ValueError):
+        policy("juggle")
+    with pytest.raises(ValueError):
+        CatchPolicy("x", fit="spline")
+
+
+def test_seeded_toss_runs_through_the_sequence_to_an_outcome():
+    rec = simulate_catch(3, "thesis")
+    s = summarise(rec)
+    log = rec.log
+    # the trigger fired at the release (within a few fields), from the eyes' own measurements
+    assert log.t_trigger is not None and abs(log.t_trigger - rec.toss.t_release) < 0.05
+    # the fit grew over 20-40 points (5.2) and its z acceleration is near gravity
+    assert 15 <= log.fit_points <= 60
+    a_z = log.constants[-1][2][2, 0]
+    assert -11.5 < a_z < -8.0
+    # the close command came about 0.33 s before the frozen catch time (4.6)
+    assert log.t_catch - log.t_close == pytest.approx(0.33, abs=0.015)  # within a 200 Hz tick and a re-plan
+    # the phases ran in the order of Fig. 4-1
+    phases = [p for _, p in log.phase]
+    assert phases[:4] == ["tracking", "catching", "closing", "matching"]
+    # the outcome is the physics' verdict, and a miss always has a mode
+    assert s["caught"] is rec.caught
+    assert rec.caught or rec.mode in MISS_MODES
+    # the arm went for the ball: its hand came within a few centimetres of it at the catch time
+    i = np.argmin(np.abs(rec.truth["t"] - log.t_catch))
+    assert np.linalg.norm(rec.truth["ball"][i] - rec.truth["hand"][i]) < 0.08
+
+
+def test_same_seed_same_catch():
+    a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
+    assert a == b
+
+
+def test_streams_are_independent_and_seeded():
+    a, b = toss_streams(5), toss_streams(5)
+    assert a["vision"].integers(1 << 30) == b["vision"].integers(1 << 30)
+    assert toss_streams(6)["errors"].normal() != toss_streams(5)["errors"].normal()
