@@ -76,6 +76,9 @@ class CatchPolicy:
     catch_adaptation_gain: float = 5.0
     # reduce alpha (4.5.2) also to keep the cubic within the 15 m/s^2 of 5.1
     alpha_for_acceleration: bool = True
+    # where the hand goes relative to the predicted catch point (WAM frame); nonzero
+    # only to measure the hand's tolerance (5.3.1)
+    catch_offset_wam: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # command the arm this far ahead on its desired path: the 200 Hz hold and the
     # velocity estimate make the arm lag by a few milliseconds (0 = as the thesis)
     arm_lead: float = 0.0  # scale of the arm's adaptation gains during the catch (4.1.2)
@@ -95,7 +98,7 @@ POLICIES: dict[str, CatchPolicy] = {
     # the thesis's snatching: a second-order filter to the catch point, no velocity matching (4.1.1, 5.1)
     "snatch": CatchPolicy("snatch", path="filter"),
     # the team's best: latency-aware Kalman tracking, exact offsets, a drag-aware fit, two-ray triangulation
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", arm_lead=0.006),
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays"),
 }
 
 
@@ -134,6 +137,30 @@ class CatchLog:
     phase: list = field(default_factory=list)  # (t, phase name)
 
 
+class OracleFit:
+    """A stand-in for the fit that knows the ball's true path (for measuring
+    what the arm and hand can do when prediction is perfect, e.g. the hand's
+    tolerance, 5.3.1). It "receives" one point per camera field after the
+    trigger, so the catcher's timing is the same as with real data."""
+
+    def __init__(self, path, t_trigger: float, field_hz: float = DEFAULT.rates.camera_hz):
+        self._path = path
+        self.t_first = float(t_trigger)
+        self.t_last = float(t_trigger)
+        self._dt = 1.0 / field_hz
+        self.n_points = 0
+
+    def advance(self, t: float) -> bool:
+        n = int((t - self.t_first) / self._dt) + 1 if t >= self.t_first else 0
+        if n > self.n_points:
+            self.n_points, self.t_last = n, self.t_first + (n - 1) * self._dt
+            return True
+        return False
+
+    def predict(self, t):
+        return self._path.predict(t)
+
+
 class Catcher:
     """The catching sequence of Fig. 4-1 on an arm, a hand and the eyes."""
 
@@ -155,7 +182,6 @@ class Catcher:
         self._q_d = self.q_home.copy()
         self.log = CatchLog()
         self.phase = "waiting"
-        self._t_last: float | None = None
         p0 = wam_kin.endpoint(self.q_home)
         self._p_d, self._v_d, self._a_d = p0.copy(), np.zeros(3), np.zeros(3)
         self._home_p = p0
@@ -176,8 +202,20 @@ class Catcher:
             return None
         return self.cal.R @ r.p + self.cal.t
 
+    def use_oracle(self, path, t_trigger: float) -> None:
+        """Replace the eyes and the fit by the ball's true path (see OracleFit)."""
+        self.fit = OracleFit(path, t_trigger)
+        self.log.t_trigger = float(t_trigger)
+
     def _take_samples(self, t: float) -> bool:
         """Triangulate the eyes' new stereo samples; True when the fit changed."""
+        if isinstance(self.fit, OracleFit):
+            self.eyes.pop_samples()
+            changed = self.fit.advance(t)
+            if changed and self.phase == "waiting":
+                self._set_phase(t, "tracking")
+            self.log.fit_points = self.fit.n_points
+            return changed
         changed = False
         for s in self.eyes.pop_samples():
             p = self._triangulate(s.q)
@@ -240,7 +278,8 @@ class Catcher:
         self._plan = plan
         if pol.path == "cubic" and plan.t_catch > t + 0.01:
             lim = pol.planner.limits
-            self._path = plan_cubic_path(t, self._p_d, self._v_d, plan.t_catch, plan.p_catch, plan.v_catch, lim,
+            self._path = plan_cubic_path(t, self._p_d, self._v_d, plan.t_catch,
+                                         plan.p_catch + np.asarray(pol.catch_offset_wam), plan.v_catch, lim,
                                          alpha_factor=pol.replan_alpha_factor,
                                          accel_limit=ACCEL_LIMIT if pol.alpha_for_acceleration else None)
         elif self._filter is None:
@@ -274,8 +313,6 @@ class Catcher:
     # ------------------------------------------------------------ the blocks
     def arm_update(self, t: float) -> None:
         """The 200 Hz arm block: estimation, planning, path, inverse kinematics, control."""
-        dt = 0.0 if self._t_last is None else t - self._t_last
-        self._t_last = t
         pol = self.policy
         changed = self._take_samples(t)
 
@@ -309,6 +346,7 @@ class Catcher:
         # the desired Cartesian state now
         if self.phase in ("matching", "decelerating") and self._post is not None:
             p_d, v_d, a_d = self._post.sample(t)
+            p_d = p_d + np.asarray(pol.catch_offset_wam)
         elif self.phase in ("catching", "closing") and pol.path == "filter" and self._filter is not None \
                 and self._plan is not None:
             hand_ball = float(np.linalg.norm(self._p_d - self.fit.predict(t)[0]))

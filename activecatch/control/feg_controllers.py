@@ -57,6 +57,7 @@ import math
 import numpy as np
 
 from activecatch.config import DEFAULT
+from activecatch.control import checks
 from activecatch.control import feg_dynamics as fd
 
 #: Motor torque limit (feg.xml ctrlrange), N m.
@@ -81,30 +82,14 @@ ADAPT_HZ = DEFAULT.rates.eye_control_hz
 
 
 def _gain(x, name: str, allow_zero: bool = False) -> np.ndarray:
-    v = np.asarray(x, dtype=float)
-    if v.shape == ():
-        v = np.full(2, float(v))
-    if v.shape != (2,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be a finite scalar or a pair, got {x!r}")
-    if np.any(v < 0.0) or (not allow_zero and np.any(v == 0.0)):
-        raise ValueError(f"{name} must be {'non-negative' if allow_zero else 'positive'}, got {v}")
-    return v
+    return checks.gain_vector(x, 2, name, allow_zero)
 
 
 def _limit(tau_max) -> np.ndarray:
-    v = np.asarray(tau_max, dtype=float)
-    if v.shape == ():
-        v = np.full(2, float(v))
-    if v.shape != (2,) or np.any(np.isnan(v)) or np.any(v <= 0.0):
-        raise ValueError(f"tau_max must be positive (inf for no limit), got {tau_max!r}")
-    return v
+    return checks.torque_limit(tau_max, 2)
 
 
-def _time(t) -> float:
-    x = float(t)
-    if not math.isfinite(x):
-        raise ValueError(f"time stamp must be finite, got {t!r}")
-    return x
+_time = checks.time_stamp
 
 
 def _state(q, qd, q_d, qd_d, qdd_d):

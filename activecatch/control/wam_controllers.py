@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from activecatch.config import DEFAULT
+from activecatch.control import checks
 from activecatch.control import wam_dynamics as wd
 from activecatch.kinematics import wam_ik
 
@@ -85,30 +86,14 @@ PAYLOAD = N_PARAMS - 1
 
 
 def _gain(x, name: str, allow_zero: bool = False) -> np.ndarray:
-    v = np.asarray(x, dtype=float)
-    if v.shape == ():
-        v = np.full(4, float(v))
-    if v.shape != (4,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be a finite scalar or 4 values, got {x!r}")
-    if np.any(v < 0.0) or (not allow_zero and np.any(v == 0.0)):
-        raise ValueError(f"{name} must be {'non-negative' if allow_zero else 'positive'}, got {v}")
-    return v
+    return checks.gain_vector(x, 4, name, allow_zero)
 
 
 def _limit(tau_max) -> np.ndarray:
-    v = np.asarray(tau_max, dtype=float)
-    if v.shape == ():
-        v = np.full(4, float(v))
-    if v.shape != (4,) or np.any(np.isnan(v)) or np.any(v <= 0.0):
-        raise ValueError(f"tau_max must be 4 positive values (inf for no limit), got {tau_max!r}")
-    return v
+    return checks.torque_limit(tau_max, 4)
 
 
-def _time(t) -> float:
-    x = float(t)
-    if not math.isfinite(x):
-        raise ValueError(f"time stamp must be finite, got {t!r}")
-    return x
+_time = checks.time_stamp
 
 
 def _state(q, qd, q_d, qd_d, qdd_d) -> np.ndarray:

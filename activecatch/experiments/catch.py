@@ -13,6 +13,7 @@ after the close command, off the floor. Every miss gets a mode.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import dataclass
@@ -24,12 +25,9 @@ import numpy as np
 from activecatch.behaviours.catching import Calibration, Catcher, CatchLog, policy as get_policy
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.calibration.fit import fit_planar
-from activecatch.config import DEFAULT
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
-from activecatch.control.hold import TALON_HOLD_GAINS
 from activecatch.geometry import stereo
-from activecatch.kinematics import wam as wam_kin
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
 from activecatch.sim.thrower import sample_toss
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
@@ -146,9 +144,42 @@ def _ball_contacts(twin: Twin, geoms: set[int]) -> set[int]:
     return out
 
 
+class TrueFlightPath:
+    """The ball's real flight from its release (MuJoCo: drag, spin, gravity),
+    simulated apart with contacts off, for oracle catches (OracleFit)."""
+
+    def __init__(self, model: mujoco.MjModel, twin: Twin, toss, duration: float = 1.5, hz: float = 2000.0):
+        m = copy.deepcopy(model)
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        d = mujoco.MjData(m)
+        ix = twin.ix
+        d.qpos[ix.ball_qpos : ix.ball_qpos + 3] = toss.p_release
+        d.qpos[ix.ball_qpos + 3 : ix.ball_qpos + 7] = (1, 0, 0, 0)
+        d.qvel[ix.ball_qvel : ix.ball_qvel + 3] = toss.v_release
+        d.qvel[ix.ball_qvel + 3 : ix.ball_qvel + 6] = toss.omega_release
+        n = int(duration * hz)
+        steps = max(1, int(round(1.0 / (hz * m.opt.timestep))))
+        self.t = toss.t_release + np.arange(n + 1) / hz
+        room = twin.config.room
+        P, V = [room.world_to_wam(d.qpos[ix.ball_qpos : ix.ball_qpos + 3])], [d.qvel[ix.ball_qvel : ix.ball_qvel + 3] @ room.R_world_wam]
+        for _ in range(n):
+            mujoco.mj_step(m, d, steps)
+            P.append(room.world_to_wam(d.qpos[ix.ball_qpos : ix.ball_qpos + 3]))
+            V.append(d.qvel[ix.ball_qvel : ix.ball_qvel + 3] @ room.R_world_wam)
+        self.p, self.v = np.array(P), np.array(V)
+
+    def predict(self, t: float):
+        i = int(np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2))
+        w = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        return (1 - w) * self.p[i] + w * self.p[i + 1], (1 - w) * self.v[i] + w * self.v[i + 1]
+
+
 def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
-                   eye_errors: bool = True) -> CatchRecord:
-    pol = get_policy(policy)
+                   eye_errors: bool = True, oracle: bool = False, policy_obj=None) -> CatchRecord:
+    """One toss (see the module docstring). ``oracle``: the catcher is told the
+    ball's true path at the release instead of measuring it (the eyes still
+    run), to measure what the arm and hand alone can do."""
+    pol = policy_obj if policy_obj is not None else get_policy(policy)
     streams = toss_streams(seed)
     toss = sample_toss(seed)
     twin = Twin()
@@ -169,6 +200,8 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     talon = TalonServo(twin.hand, device_servo=True)
     talon.open()
     catcher = Catcher(twin.arm, twin.hand, eyes, cal, make_arm_controller("adaptive"), talon, pol, WAM_HOME)
+    if oracle:
+        catcher.use_oracle(TrueFlightPath(twin.model, twin, toss), toss.t_release)
 
     rates = twin.config.rates
     link.attach(twin.loop)
@@ -176,7 +209,6 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     twin.loop.add_block("hand", rates.eye_control_hz, catcher.hand_update)
     twin.loop.add_block("arm", rates.arm_control_hz, catcher.arm_update)
 
-    finger_geoms = _geom_ids(twin.model, "talon_finger1") | _geom_ids(twin.model, "talon_finger2")
     f1, f2 = _geom_ids(twin.model, "talon_finger1"), _geom_ids(twin.model, "talon_finger2")
     hand_geoms = _geom_ids(twin.model, "talon_") | _geom_ids(twin.model, "wam_link")
     truth = {"t": [], "ball": [], "hand": []}
