@@ -149,11 +149,15 @@ class WamLimits:
     motor_peak_torque: float = 1.5  # N m per motor (2.1.1)
     # choose within the thesis's 1:20-1:30 two-stage cable reductions (2.1.1)
     gear_ratio: tuple[float, ...] = (30.0, 30.0, 25.0, 20.0)
+    # motors acting on each joint: the second axis is driven through a
+    # differential (2.1.1) by two motors (on the Barrett WAM, M2 and M3 drive J2
+    # and J3 together), so both can push J2
+    motors_per_joint: tuple[int, ...] = (1, 2, 1, 1)
     resolver_bits: int = 12  # 12-bit resolvers on the motors (2.1.1)
 
     @property
     def peak_joint_torque(self) -> tuple[float, ...]:
-        return tuple(self.motor_peak_torque * n for n in self.gear_ratio)
+        return tuple(self.motor_peak_torque * n * k for n, k in zip(self.gear_ratio, self.motors_per_joint))
 
     @property
     def joint_resolution(self) -> tuple[float, ...]:

@@ -184,7 +184,8 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     toss = sample_toss(seed)
     twin = Twin()
     twin.set_toss(toss)
-    twin.reset(WAM_HOME, TALON_OPEN)
+    q_home = np.array(pol.home_q) if pol.home_q is not None else WAM_HOME
+    twin.reset(q_home, TALON_OPEN)
     errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
     gimbals = apply_feg_errors(twin, errors)
     cal, cal_info = stack_calibration(twin, errors, streams["calibration"])
@@ -199,7 +200,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     eyes.track()
     talon = TalonServo(twin.hand, device_servo=True)
     talon.open()
-    catcher = Catcher(twin.arm, twin.hand, eyes, cal, make_arm_controller("adaptive"), talon, pol, WAM_HOME)
+    catcher = Catcher(twin.arm, twin.hand, eyes, cal, make_arm_controller("adaptive"), talon, pol, q_home)
     if oracle:
         catcher.use_oracle(TrueFlightPath(twin.model, twin, toss), toss.t_release)
 

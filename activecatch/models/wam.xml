@@ -69,9 +69,10 @@
   </worldbody>
 
   <actuator>
-    <!-- joint torque = motor torque (1.5 N m peak, 2.1.1) x cable reduction (config.WamLimits) -->
+    <!-- joint torque = motor torque (1.5 N m peak, 2.1.1) x cable reduction (config.WamLimits);
+         J2 is driven by two motors through the shoulder differential (2.1.1) -->
     <motor name="wam_m1" joint="wam_j1" ctrlrange="-45 45"/>
-    <motor name="wam_m2" joint="wam_j2" ctrlrange="-45 45"/>
+    <motor name="wam_m2" joint="wam_j2" ctrlrange="-90 90"/>
     <motor name="wam_m3" joint="wam_j3" ctrlrange="-37.5 37.5"/>
     <motor name="wam_m4" joint="wam_j4" ctrlrange="-30 30"/>
   </actuator>
