@@ -89,7 +89,7 @@ def test_servo_mode_holds_a_set_point_and_torque_mode_releases_it():
 def test_commands_saturate_and_reject_bad_input():
     twin = Twin()
     twin.arm.command(np.array([1e3, -1e3, 0.0, 0.0]))
-    np.testing.assert_allclose(twin.data.ctrl[twin.ix.wam_ctrl][:2], [45.0, -45.0])
+    np.testing.assert_allclose(twin.data.ctrl[twin.ix.wam_ctrl][:2], [45.0, -90.0])  # J2: two motors
     with pytest.raises(ValueError):
         twin.arm.command(np.zeros(3))
     with pytest.raises(ValueError):
