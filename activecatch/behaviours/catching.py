@@ -80,6 +80,9 @@ class CatchPolicy:
     # as the first at which a full velocity-matching cubic (alpha = 1) stays in the
     # workspace and within 15 m/s^2 (0 = the thesis's choice as it is)
     feasible_search: float = 0.0
+    # in the last this-much before the catch the arm keeps its path: a new cubic
+    # then needs accelerations no arm has (hundreds of m/s^2) and alpha falls to 0
+    final_path_hold: float = 0.08
     # where the arm waits for the toss (WAM joints); None: the twin's home pose
     home_q: tuple[float, float, float, float] | None = None
     # where the hand goes relative to the predicted catch point (WAM frame); nonzero
@@ -284,7 +287,7 @@ class Catcher:
         if pol.feasible_search > 0 and not plan.frozen and plan.t_catch > t + 0.05:
             plan = self._feasible_plan(t, plan)
         self._plan = plan
-        if pol.path == "cubic" and plan.t_catch > t + 0.01:
+        if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
             lim = pol.planner.limits
             self._path = plan_cubic_path(t, self._p_d, self._v_d, plan.t_catch,
                                          plan.p_catch + np.asarray(pol.catch_offset_wam), plan.v_catch, lim,

@@ -244,18 +244,22 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
         twin.loop.add_block("eye_frames", 30.0, lambda t: recorder.set_eye_images([f.image for f in cams.capture(twin.data)]))
         twin.loop.add_block("video", 30.0, lambda t: recorder.write(
             twin.data, f"seed {seed}  {pol.name}  t = {t - toss.t_release:+.2f} s  {catcher.phase}"))
-    held = False
+    judge = GraspJudge(twin, f1, f2, centre)
     try:
         while not finished():
             twin.loop.run_until(twin.time + 0.05)
             log = catcher.log
-            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE and not held:
-                held = _judge_held(twin, f1, f2, centre)
+            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window:
+                # watch the last stretch before the verdict at every physics step
+                while twin.time < log.t_close + HELD_AFTER_CLOSE:
+                    twin.loop.run_until(twin.time + twin.dt)
+                    judge.sample()
                 break
     finally:
         if recorder is not None:
             recorder.close()
             cams.close()
+    held = judge.held()
     log = catcher.log
     mode = None if held else _miss_mode(catcher, eyes, twin, first_hand_contact[0], toss)
     sim_seconds = twin.time
@@ -263,17 +267,35 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss)
 
 
-def _judge_held(twin: Twin, f1: set[int], f2: set[int], centre: int) -> bool:
-    """Held: the ball touches both fingers, is off the floor, and moves with the hand."""
-    c = _ball_contacts(twin, f1 | f2)
-    on_both = bool(c & f1) and bool(c & f2)
-    floor = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    on_floor = bool(_ball_contacts(twin, {floor}))
-    v_ball = twin.ball_velocity()
-    vel = np.zeros(6)
-    mujoco.mj_objectVelocity(twin.model, twin.data, mujoco.mjtObj.mjOBJ_SITE, centre, vel, 0)
-    moves_with_hand = np.linalg.norm(v_ball - vel[3:]) < 0.3
-    return on_both and not on_floor and moves_with_hand
+class GraspJudge:
+    """Whether the hand holds the ball, decided from the contact physics over
+    the last ``window`` before the verdict (the ball rattles between closed
+    fingers, so one instant is not enough): it touched both fingers, never
+    the floor, and on average moved with the hand."""
+
+    window = 0.1  # s
+
+    def __init__(self, twin: Twin, f1: set[int], f2: set[int], centre: int):
+        self.twin, self.f1, self.f2, self.centre = twin, f1, f2, centre
+        self.floor = {mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")}
+        self.touched1 = self.touched2 = self.on_floor = False
+        self.v_rel: list[np.ndarray] = []
+
+    def sample(self) -> None:
+        tw = self.twin
+        c = _ball_contacts(tw, self.f1 | self.f2)
+        self.touched1 |= bool(c & self.f1)
+        self.touched2 |= bool(c & self.f2)
+        self.on_floor |= bool(_ball_contacts(tw, self.floor))
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(tw.model, tw.data, mujoco.mjtObj.mjOBJ_SITE, self.centre, vel, 0)
+        self.v_rel.append(tw.ball_velocity() - vel[3:])
+
+    def held(self) -> bool:
+        if not self.v_rel:
+            return False
+        moves_with_hand = float(np.linalg.norm(np.mean(self.v_rel, axis=0))) < 0.3
+        return self.touched1 and self.touched2 and not self.on_floor and moves_with_hand
 
 
 def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: float | None, toss) -> str:
