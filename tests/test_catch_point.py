@@ -174,7 +174,7 @@ def test_freeze_fixes_the_time_and_follows_the_fit():
 
 def test_deceleration_constraint_catches_fast_balls_higher():
     # At the closest approach the ball falls at ~4.9 m/s: after 0.05 s of
-    # matching, braking at 12 m/s^2 would need ~1.1 m, more than the room above
+    # matching, braking at 15 m/s^2 would need ~0.9 m, more than the room above
     # the floor, so the catch is moved back to where the hand can stop.
     path = toss([1.5, 0.5], [-2.0, 0.0], z_at=0.2, t_at=0.75)
     prm = CatchPointParams()
@@ -182,10 +182,10 @@ def test_deceleration_constraint_catches_fast_balls_higher():
     assert plan.catchable and plan.t_catch < T0 + 0.75
     assert prm.stop_height(path, plan.t_catch) >= prm.floor_z
     assert prm.stop_height(path, plan.t_catch + prm.step) < prm.floor_z  # the first that fits
-    # Hand-computed stop height: z and vz after 0.05 s of matching, vz^2 / (2 * 12).
+    # Hand-computed stop height: z and vz after 0.05 s of matching, vz^2 / (2 * 15).
     tm = plan.t_catch + 0.05
     p, v = path.predict(tm)
-    assert prm.stop_height(path, plan.t_catch) == pytest.approx(p[2] - v[2] ** 2 / 24.0)
+    assert prm.stop_height(path, plan.t_catch) == pytest.approx(p[2] - v[2] ** 2 / 30.0)
 
 
 def test_bad_parameters_raise():

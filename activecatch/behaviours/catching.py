@@ -107,7 +107,8 @@ POLICIES: dict[str, CatchPolicy] = {
     # the thesis's snatching: a second-order filter to the catch point, no velocity matching (4.1.1, 5.1)
     "snatch": CatchPolicy("snatch", path="filter"),
     # the team's best: latency-aware Kalman tracking, exact offsets, a drag-aware fit, two-ray triangulation
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays"),
+    # (and the eyes re-acquire from each other; the catch point is planned from 4 fit points)
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", min_fit_points=4),
 }
 
 

@@ -32,7 +32,7 @@ from activecatch.control import feg_controllers as fc
 from activecatch.control import feg_dynamics as fd
 from activecatch.estimation.joint_tracker import EyeHistory, GeneralizedTracker, GeneralizedTrackerParams
 from activecatch.estimation.kalman_tracker import KalmanJointTracker, KalmanTrackerParams
-from activecatch.geometry import stereo
+from activecatch.geometry import gimbal, stereo
 from activecatch.hw.interfaces import Gimbal, VisionLink
 from activecatch.vision.packet import BlobPacket
 
@@ -52,6 +52,11 @@ class EyeParams:
     lam: float = fc.DEFAULT_LAMBDA
     gamma_scale: float = 1.0  # on top of feg_controllers.DEFAULT_GAMMA ("large gains during the catch")
     max_carry_s: float = 0.04  # longest interval one camera's measurement is carried (4.2.2)
+    # re-acquire a camera that lost the object (e.g. behind the thrower) by aiming it
+    # along the other camera's line of sight at the last stereo range (not in the thesis)
+    reacquire: bool = False
+    reacquire_after_s: float = 0.05  # the lost camera has had no blob this long (3 fields)
+    other_seen_within_s: float = 0.05  # while the other camera saw it this recently
     lost_after_s: float = 0.25  # no blob this long: the camera has lost the object
     thesis_tracker: GeneralizedTrackerParams = field(default_factory=GeneralizedTrackerParams)
     kalman_tracker: KalmanTrackerParams = field(default_factory=KalmanTrackerParams)
@@ -66,7 +71,7 @@ class EyeParams:
 
 
 THESIS_EYES = EyeParams()
-IMPROVED_EYES = EyeParams(tracker="kalman", offsets="exact")
+IMPROVED_EYES = EyeParams(tracker="kalman", offsets="exact", reacquire=True)
 
 
 @dataclass(frozen=True)
@@ -120,10 +125,14 @@ class EyeSystem:
             self.cameras.append(_Camera(k + 1, g, tracker, ctrl, EyeHistory(2, 1024, 0.005)))
         self._samples: list[StereoSample] = []
         self._paired_until = -math.inf
+        self._last_p_feg: np.ndarray | None = None  # the latest triangulated object
+        self._following = [False, False]
+        self.reacquisitions = 0
         self._hold: list[np.ndarray | None] = [None, None]
         self.tracking = False
         self.adapting = params.controller == "adaptive"
         self.eye_hz = DEFAULT.rates.eye_control_hz
+        self.half_baseline = DEFAULT.room.half_baseline
 
     # ------------------------------------------------------------------ modes
     def hold(self, q_feg) -> None:
@@ -237,8 +246,32 @@ class EyeSystem:
                     self._paired_until = t
                     continue
                 z1, z2, carried = (z, z2, True) if z1 is None else (z1, z, True)
-            self._samples.append(StereoSample(t, np.concatenate([z1, z2]), carried))
+            q = np.concatenate([z1, z2])
+            self._samples.append(StereoSample(t, q, carried))
             self._paired_until = t
+            if self.params.reacquire and not carried:
+                r = stereo.triangulate(q, self.half_baseline)
+                if r.valid:
+                    self._last_p_feg = r.p
+
+    def _follow_other(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Joint angles (and rates) that put camera k on the point of the other
+        camera's tracked line of sight at the last stereo range."""
+        other = self.cameras[1 - k]
+        if self._last_p_feg is None or not other.tracker.has_track:
+            return None
+        o_other = gimbal.rotation_center(other.index, self.half_baseline)
+        o_self = gimbal.rotation_center(k + 1, self.half_baseline)
+        rng = float(np.linalg.norm(self._last_p_feg - o_other))
+
+        def angles(tt: float) -> np.ndarray:
+            q, _, _ = other.tracker.reference(tt)
+            p = o_other + rng * gimbal.sight_direction(q[0], q[1])
+            return np.array(gimbal.angles_of_direction(p - o_self))
+
+        h = 1e-3
+        q0 = angles(t)
+        return q0, (angles(t + h) - q0) / h
 
     def update(self, t: float) -> None:
         """The 400 Hz eye-control block."""
@@ -251,7 +284,19 @@ class EyeSystem:
         # the set point is held for one 400 Hz period: aim it at the period's middle
         mid_period = 0.5 / self.eye_hz
         for k, (cam, s) in enumerate(zip(self.cameras, states)):
-            if self.tracking and cam.tracker.has_track:
+            follow = None
+            if self.params.reacquire and self.tracking:
+                other = self.cameras[1 - k]
+                lost = cam.last_seen is None or t - cam.last_seen > self.params.reacquire_after_s
+                good = other.last_seen is not None and t - other.last_seen <= self.params.other_seen_within_s
+                follow = self._follow_other(k, t + mid_period) if lost and good else None
+                if follow is not None and not self._following[k]:
+                    self.reacquisitions += 1
+                    cam.tracker.reset()  # its next blob starts a fresh track
+                self._following[k] = follow is not None
+            if follow is not None:
+                q_d, qd_d, qdd_d = follow[0], follow[1], np.zeros(2)
+            elif self.tracking and cam.tracker.has_track:
                 q_d, qd_d, qdd_d = cam.tracker.reference(t + mid_period)
             elif self._hold[k] is not None:
                 q_d, qd_d, qdd_d = self._hold[k], np.zeros(2), np.zeros(2)

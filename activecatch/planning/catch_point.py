@@ -151,7 +151,9 @@ class CatchPointParams:
     # for the WAM to decelerate"), choose: after matching the ball for
     # ``match_duration`` (4.7) the hand must stop its downward speed at
     # ``stop_deceleration`` above ``floor_z + stop_clearance``; None disables it.
-    stop_deceleration: float | None = 12.0  # m/s^2 (the post-catch brake, paths.py)
+    # m/s^2: the post-catch path brakes at 12 m/s^2 and its floor field adds up to
+    # the 15 m/s^2 per-axis limit (paths.PostCatchParams), so 15 is what it can do
+    stop_deceleration: float | None = 15.0
     stop_clearance: float = 0.0  # m above the floor
     match_duration: float = 0.05  # s (4.7)
     floor_z: float = -DEFAULT.room.wam_base_height  # foam floor in the WAM frame
