@@ -73,13 +73,9 @@ class CatchPolicy:
     trigger_dr: float = 0.10
     replan_alpha_factor: float = 0.9
     initial_motion_time: float = 0.35  # s to the first target of 4.3
-    catch_adaptation_gain: float = 5.0
+    catch_adaptation_gain: float = 5.0  # scale of the arm's adaptation gains during the catch (4.1.2)
     # reduce alpha (4.5.2) also to keep the cubic within the 15 m/s^2 of 5.1
     alpha_for_acceleration: bool = True
-    # choose the catch time, from the thesis's choice (4.4.2) up to this much later,
-    # as the first at which a full velocity-matching cubic (alpha = 1) stays in the
-    # workspace and within 15 m/s^2 (0 = the thesis's choice as it is)
-    feasible_search: float = 0.0
     # in the last this-much before the catch the arm keeps its path: a new cubic
     # then needs accelerations no arm has (hundreds of m/s^2) and alpha falls to 0
     final_path_hold: float = 0.08
@@ -88,9 +84,6 @@ class CatchPolicy:
     # where the hand goes relative to the predicted catch point (WAM frame); nonzero
     # only to measure the hand's tolerance (5.3.1)
     catch_offset_wam: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    # command the arm this far ahead on its desired path: the 200 Hz hold and the
-    # velocity estimate make the arm lag by a few milliseconds (0 = as the thesis)
-    arm_lead: float = 0.0  # scale of the arm's adaptation gains during the catch (4.1.2)
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -285,8 +278,6 @@ class Catcher:
             if self.phase in ("catching", "closing") or self.fit.n_points >= 2 * pol.min_fit_points:
                 self._go_home(t, plan.reason)
             return
-        if pol.feasible_search > 0 and not plan.frozen and plan.t_catch > t + 0.05:
-            plan = self._feasible_plan(t, plan)
         self._plan = plan
         if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
             lim = pol.planner.limits
@@ -298,24 +289,6 @@ class Catcher:
             self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
         if self.phase == "tracking":
             self._set_phase(t, "catching")
-
-    def _feasible_plan(self, t: float, plan: CatchPlan) -> CatchPlan:
-        """The earliest catch time, no earlier than the thesis's, at which the
-        arm can match the ball's velocity fully within its limits."""
-        pol = self.policy
-        lim, prm = pol.planner.limits, pol.planner
-        path = self._ball_path()
-        offset = np.asarray(pol.catch_offset_wam)
-        for k in range(int(pol.feasible_search / 0.01) + 1):
-            tc = plan.t_catch + 0.01 * k
-            p, v = path.predict(tc)
-            if lim.violation(p) is not None or not prm.room_to_stop(path, tc):
-                break
-            cub = CubicPath.build(t, self._p_d, self._v_d, tc, p + offset, v, 1.0)
-            ts = np.linspace(t, tc, max(2, int((tc - t) / 0.01) + 1))
-            if cub.respects_acceleration_limit(ACCEL_LIMIT) and bool(np.all(lim.contains(cub.sample_many(ts)[0]))):
-                return CatchPlan(True, tc, p, v, plan.reason, plan.frozen, plan.far_adjusted)
-        return plan
 
     def _initial_motion(self, t: float) -> None:
         """4.3: with little data, start toward the peak of the toss (gravity assumed)."""
@@ -391,9 +364,7 @@ class Catcher:
         a_d = clamp_acceleration(a_d, ACCEL_LIMIT)
         self._p_d, self._v_d, self._a_d = np.asarray(p_d, float), np.asarray(v_d, float), a_d
 
-        lead = pol.arm_lead
-        jd = self.ik.update(t, self._p_d + lead * self._v_d + 0.5 * lead * lead * self._a_d,
-                            self._v_d + lead * self._a_d, self._a_d)
+        jd = self.ik.update(t, self._p_d, self._v_d, self._a_d)
         q_d, qd_d, qdd_d = jd.q, jd.qd, jd.qdd
         self._q_d = q_d
         s = self.arm.read()
