@@ -48,3 +48,22 @@ def test_streams_are_independent_and_seeded():
     a, b = toss_streams(5), toss_streams(5)
     assert a["vision"].integers(1 << 30) == b["vision"].integers(1 << 30)
     assert toss_streams(6)["errors"].normal() != toss_streams(5)["errors"].normal()
+
+
+def test_eyes_fall_back_to_their_own_track_where_the_fitted_path_cannot_be_aimed_at():
+    from activecatch.behaviours.eyes import EyeSystem, THESIS_EYES
+    from activecatch.sim.twin import Twin
+    from activecatch.sim.vision_link import TwinVisionLink
+
+    twin = Twin()
+    eyes = EyeSystem(twin.gimbals, TwinVisionLink(twin, "fast"), THESIS_EYES)
+    for cam in eyes.cameras:
+        cam.tracker.record_eye(0.0, np.zeros(2))
+
+    def behind_the_eyes(t):
+        raise ValueError("point behind the eyes (y < 0)")
+
+    eyes.set_path_prediction(behind_the_eyes, 0.5)
+    for cam in eyes.cameras:
+        q, qd, _ = cam.tracker.reference(0.01)  # no exception: the tracker's own reference
+        assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd))

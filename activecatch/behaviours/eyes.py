@@ -155,8 +155,11 @@ class EyeSystem:
             else:
                 sl = slice(2 * k, 2 * k + 2)
 
-                def part(t, sl=sl):
-                    q, qd, qdd = fn(t)
+                def part(t, sl=sl, cam=cam):
+                    try:
+                        q, qd, qdd = fn(t)
+                    except ValueError:  # the path leaves what the eyes can aim at
+                        return cam.tracker.estimate(t)
                     return q[sl], qd[sl], qdd[sl]
 
                 cam.tracker.set_path_prediction(part, weight)
