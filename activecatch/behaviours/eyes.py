@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from activecatch.config import DEFAULT, CameraModel
+from activecatch.control import checks
 from activecatch.control import feg_controllers as fc
 from activecatch.control import feg_dynamics as fd
 from activecatch.estimation.joint_tracker import EyeHistory, GeneralizedTracker, GeneralizedTrackerParams
@@ -306,12 +307,24 @@ class EyeSystem:
             else:
                 q_d, qd_d, qdd_d = s.q, np.zeros(2), np.zeros(2)
             ctrl = cam.controller
-            _, _, _, qd_r, qdd_r = ctrl.reference(s.q, s.qd, q_d, qd_d, qdd_d)
-            if self.adapting:
-                ctrl.adapt(t, s.q, s.qd, q_d, qd_d, qdd_d)
-            tau_ff = fd.regressor(s.q, s.qd, qd_r, qdd_r) @ ctrl.a_hat
             if self.params.controller == "pd":
                 tau_ff = fd.gravity_vector(s.q, ctrl.a_hat)
+            else:
+                # one state array and one regressor for both the adaptation and the
+                # feed-forward (same arithmetic as ctrl.adapt + fd.regressor)
+                x = np.array((s.q, s.qd, q_d, qd_d, qdd_d), dtype=float)
+                if x.shape != (5, 2) or not np.isfinite(x).all():
+                    raise ValueError(f"camera {cam.index}: non-finite eye state or set point")
+                lam = ctrl.lam
+                e, ed = x[0] - x[2], x[1] - x[3]
+                qd_r, qdd_r = x[3] - lam * e, x[4] - lam * ed
+                if self.adapting and ctrl.coulomb_eps == 0.0:
+                    Y = ctrl._adapt_at(checks.time_stamp(t), x[0], x[1], qd_r, qdd_r, ed + lam * e)
+                else:
+                    if self.adapting:
+                        ctrl.adapt(t, s.q, s.qd, q_d, qd_d, qdd_d)
+                    Y = fd.regressor(x[0], x[1], qd_r, qdd_r)
+                tau_ff = Y @ ctrl.a_hat
             cam.gimbal.command_servo(q_d, qd_d, self.params.kp, self.params.kd, tau_ff)
 
 

@@ -274,6 +274,21 @@ class SlotineLiAdaptiveController(FeedForwardController):
         self._t_adapt = t
         return self.a_hat.copy()
 
+    def _adapt_at(self, t: float, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray,
+                  s: np.ndarray) -> np.ndarray:
+        """``adapt`` for a validated state given by its reference (qr', qr'', s
+        of eqs. 3.9-3.10) -- the 400 Hz eye block's path, same arithmetic.
+        Returns the regressor Y(q, q', qr', qr'') (this controller's buffer,
+        overwritten by the next call) for the caller's feed-forward."""
+        Y = fd.regressor(q, qd, qd_r, qdd_r, self.coulomb_eps, out=self._Ya)
+        dt = 0.0 if self._t_adapt is None else t - self._t_adapt
+        if dt < 0.0:
+            raise ValueError(f"time went backwards: {t} < {self._t_adapt}")
+        if dt > 0.0:
+            self.a_hat = self.a_hat + dt * -(self.gamma @ (Y.T @ s))
+        self._t_adapt = t
+        return Y
+
     def adaptation_rate(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
         """a^' = -Gamma Y^T s (ERRATA on eq. 3.12), in the units of a per second."""
         q, qd, q_d, qd_d, qdd_d = _state(q, qd, q_d, qd_d, qdd_d)

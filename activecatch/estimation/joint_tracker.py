@@ -119,10 +119,10 @@ class EyeHistory:
         q = np.asarray(q_eye, dtype=float)
         if q.shape != (self.n_joints,):
             raise ValueError(f"q_eye must have shape ({self.n_joints},), got {q.shape}")
-        if not np.all(np.isfinite(q)):
+        if not all(map(math.isfinite, q.tolist())):  # cheaper than np.isfinite for a few joints
             raise ValueError("q_eye must be finite")
         if self._written:
-            t_last = self.t_newest
+            t_last = float(self._t[(self._written - 1) % self.capacity])
             if t < t_last:
                 raise ValueError(f"eye samples must be in time order: t={t} < last t={t_last}")
             if t == t_last:

@@ -128,9 +128,13 @@ class MultiRateLoop:
         self._blocks = [(b, s) for b, s in self._blocks if b.name != name]
 
     def _run_due(self) -> None:
-        t = self.time
+        tick = self.tick
+        t = tick * self.rates.physics_dt
         for block, schedule in self._blocks:
-            if schedule.due(self.tick):
+            # schedule.due(tick), inlined: this runs at every block tick
+            if tick >= schedule.next_tick:
+                schedule._n += 1
+                schedule.next_tick = schedule._tick_of(schedule._n)
                 block.update(t)
 
     def _advance(self, n: int) -> None:

@@ -308,7 +308,11 @@ class ThrowerActor:
         self._ball_qpos[self._k_release, :3] = toss.p_release
         self._ball_qvel[self._k_release, :3] = toss.v_release
         self._ball_qvel[self._k_release, 3:] = toss.omega_release  # body frame = world at identity
-        self._arm_quat = np.array([toss.arm_quat(t) for t in ticks])
+        # the swing's axis is fixed, so the arm's orientation is a function of its angle alone
+        axis = np.cross(toss.swing_dir, [0.0, 0.0, 1.0])
+        axis /= np.linalg.norm(axis)
+        half = 0.5 * np.array([toss.arm_angle(t)[0] for t in ticks])
+        self._arm_quat = np.column_stack([np.cos(half), np.outer(np.sin(half), axis)])
         self._arm_rest = toss.arm_quat(toss.t_release + 2 * toss.t_follow)
 
     def active(self, t: float) -> bool:

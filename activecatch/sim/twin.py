@@ -103,12 +103,18 @@ class TwinJointDevice:
         x = np.asarray(x, dtype=float)
         if x.shape != (self._n,):
             raise ValueError(f"expected {self._n} {what} for {self.joint_names}, got shape {x.shape}")
-        if not np.isfinite(x).all():
+        # math.isfinite over a few floats is cheaper than np.isfinite(x).all()
+        if not all(map(math.isfinite, x.tolist())):
             raise ValueError(f"non-finite {what} for {self.joint_names}")
         return x
 
+    def _gain_key(self, k) -> tuple:
+        if type(k) is np.ndarray and k.shape == (self._n,):
+            return tuple(k.tolist())
+        return tuple(np.broadcast_to(k, (self._n,)).tolist())
+
     def _set_servo_gains(self, kp, kd) -> None:
-        key = (tuple(np.broadcast_to(kp, (self._n,))), tuple(np.broadcast_to(kd, (self._n,))))
+        key = (self._gain_key(kp), self._gain_key(kd))
         if key == self._servo_gains:
             return
         m = self._twin.model
