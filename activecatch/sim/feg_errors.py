@@ -204,13 +204,19 @@ class ErroneousGimbal:
         kd/(1 + g)^2, feed-forward tau_ff/(1 + g) (the torque reaches the joint divided by 1 + g)."""
         if not hasattr(self._inner, "command_servo"):
             raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
-        q_d = _arr(q_d, (2,), "q_d")
-        qd_d = _arr(qd_d, (2,), "qd_d")
-        k2 = self._k**2
-        kp = np.broadcast_to(np.asarray(kp, float), (2,)) / k2
-        kd = np.broadcast_to(np.asarray(kd, float), (2,)) / k2
-        ff = None if tau_ff is None else _arr(tau_ff, (2,), "tau_ff") / self._k
-        self._inner.command_servo(self.true_from_reported(q_d), self._k * qd_d, kp, kd, ff)
+        q_d = np.asarray(q_d, dtype=float)
+        qd_d = np.asarray(qd_d, dtype=float)
+        if q_d.shape != (2,) or qd_d.shape != (2,):
+            raise ValueError(f"q_d and qd_d must have shape (2,), got {q_d.shape} and {qd_d.shape}")
+        key = (kp if np.isscalar(kp) else tuple(np.asarray(kp, float).tolist()),
+               kd if np.isscalar(kd) else tuple(np.asarray(kd, float).tolist()))
+        if key != getattr(self, "_gain_key", None):  # the gains rarely change: convert once
+            k2 = self._k**2
+            self._gains = (np.broadcast_to(np.asarray(kp, float), (2,)) / k2,
+                           np.broadcast_to(np.asarray(kd, float), (2,)) / k2)
+            self._gain_key = key
+        ff = None if tau_ff is None else np.asarray(tau_ff, dtype=float) / self._k
+        self._inner.command_servo(self.zero_error + self._k * q_d, self._k * qd_d, *self._gains, ff)
 
     def true_q(self) -> np.ndarray:
         return self._inner.true_q()
