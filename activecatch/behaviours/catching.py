@@ -16,6 +16,13 @@ Blocks (2.2):
   0.05 s, then decelerates along it with force fields above the floor and
   around the base (4.7). An uncatchable ball sends the arm home.
 
+With ``CatchPolicy.palm_swivel`` (not in the thesis; 4.1.1 and 6.2.4 say a
+palm would help) the arm's redundant degree of freedom, the elbow's swivel
+(joint 3), is planned at every new cubic so that the ball's expected motion
+relative to the hand at the catch, (1 - alpha) v_catch, points into the palm
+(-z of frame 4; ``planning.hand_orientation``); joints 1, 2, 4 then follow the
+same Cartesian path as the minimum-norm mapping does.
+
 Everything the catcher knows comes through the interfaces (gimbal and arm
 encoders, vision packets) and its own models; the twin's ground truth is
 only used by the experiment that judges the outcome.
@@ -28,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activecatch.control.wam_controllers import CartesianJointMapper
+from activecatch.control.wam_controllers import CartesianJointMapper, cartesian_to_joint_desired
 from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
 from activecatch.config import DEFAULT, GRAVITY
 from activecatch.estimation.drag_fit import DragFit
@@ -48,6 +55,7 @@ from activecatch.planning.paths import (
     clamp_acceleration,
     plan_cubic_path,
 )
+from activecatch.planning.hand_orientation import SwivelPath, joint_desired_with_swivel, palm_posture
 from activecatch.planning.talon import forearm_angle
 
 
@@ -84,6 +92,18 @@ class CatchPolicy:
     # where the hand goes relative to the predicted catch point (WAM frame); nonzero
     # only to measure the hand's tolerance (5.3.1)
     catch_offset_wam: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # use the arm's redundant joint (the elbow's swivel, planning.hand_orientation) so the
+    # ball's expected motion relative to the hand, (1 - alpha) v_catch, goes into the palm
+    palm_swivel: bool = False
+    swivel_max_change: float = math.inf  # rad of joint 3 per plan, from the present q3
+    swivel_cost: float = 0.05  # score penalty per rad of swivel (hand_orientation.palm_posture)
+    # replans move the swivel's target within swivel_max_change of the first plan's target
+    # (True) or of the present posture (False)
+    swivel_commit: bool = False
+    swivel_limit_margin: float = 0.0  # rad kept from the joint limits by the catch posture
+    # where the swivel's path leaves the joint limits: hold the last joints (False) or take
+    # the minimum-norm solution and restart the swivel's path from it (True)
+    swivel_min_norm_fallback: bool = False
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -94,6 +114,10 @@ class CatchPolicy:
             raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
 
 
+#: The improved policy's waiting pose: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
+#: joint 3 at 2.4 rad, the forearm pointing up toward the incoming ball (hand_orientation.solve_with_swivel).
+IMPROVED_HOME_Q = (-0.5, 1.57, 2.4, 1.6)
+
 POLICIES: dict[str, CatchPolicy] = {
     # as written in the thesis
     "thesis": CatchPolicy("thesis"),
@@ -101,7 +125,11 @@ POLICIES: dict[str, CatchPolicy] = {
     "snatch": CatchPolicy("snatch", path="filter"),
     # the team's best: latency-aware Kalman tracking, exact offsets, a drag-aware fit, two-ray triangulation
     # (and the eyes re-acquire from each other; the catch point is planned from 4 fit points)
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", min_fit_points=4),
+    # and the elbow's swivel turns the palm toward the ball's relative motion (palm_swivel), from a home
+    # pose with the elbow swivelled 2.4 rad (forearm up, the home end point); seeds 1-120: 11/120 caught
+    # against 5/120 with minimum-norm inverse kinematics from the standard home pose
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", min_fit_points=4,
+                            palm_swivel=True, swivel_max_change=0.5, home_q=IMPROVED_HOME_Q),
 }
 
 
@@ -194,6 +222,11 @@ class Catcher:
         self._plan: CatchPlan | None = None
         self._forearm = 0.0
         self._eye_feed = False
+        self._swivel: SwivelPath | None = None
+        self._q_catch: np.ndarray | None = None  # planned posture at the catch (palm_swivel)
+        self._qd_d = np.zeros(4)
+        self._qdd_d = np.zeros(4)
+        self._t_ik: float | None = None
 
     # ------------------------------------------------------------ measurement
     def _triangulate(self, q: np.ndarray) -> np.ndarray | None:
@@ -285,10 +318,57 @@ class Catcher:
                                          plan.p_catch + np.asarray(pol.catch_offset_wam), plan.v_catch, lim,
                                          alpha_factor=pol.replan_alpha_factor,
                                          accel_limit=ACCEL_LIMIT if pol.alpha_for_acceleration else None)
+            if pol.palm_swivel:
+                self._plan_swivel(t, plan)
         elif self._filter is None:
             self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
         if self.phase == "tracking":
             self._set_phase(t, "catching")
+
+    def _relative_velocity(self, plan: CatchPlan) -> np.ndarray:
+        """The ball's expected velocity relative to the hand at the catch, (1 - alpha) v_catch (4.5.2)."""
+        alpha = self._path.alpha if self._path is not None else 0.0
+        return (1.0 - alpha) * np.asarray(plan.v_catch, float)
+
+    def _plan_swivel(self, t: float, plan: CatchPlan) -> None:
+        """Posture at the catch with the forearm against the relative velocity, and the swivel's
+        path to it (planning.hand_orientation)."""
+        pol = self.policy
+        seed = self._q_catch if pol.swivel_commit and self._q_catch is not None else self._q_d
+        pp = palm_posture(plan.p_catch, self._relative_velocity(plan), seed,
+                          swivel_cost=pol.swivel_cost, max_swivel_change=pol.swivel_max_change,
+                          limit_margin=pol.swivel_limit_margin)
+        if not pp.valid:
+            return
+        self._q_catch = pp.q
+        self._swivel = SwivelPath.build(t, float(self._q_d[2]), float(self._qd_d[2]), plan.t_catch, float(pp.q[2]))
+
+    def _joint_desired(self, t: float):
+        """The inverse kinematics: minimum-norm (CartesianJointMapper), or with the swivel's path."""
+        if self._swivel is None:
+            jd = self.ik.update(t, self._p_d, self._v_d, self._a_d)
+            q, qd, qdd = jd.q, jd.qd, jd.qdd
+        else:
+            dt = 0.0 if self._t_ik is None else t - self._t_ik
+            seed = self._q_d + dt * self._qd_d + 0.5 * dt * dt * self._qdd_d
+            jd = joint_desired_with_swivel(self._p_d, self._v_d, self._a_d, self._swivel.sample(t), seed)
+            if jd.success:
+                q, qd, qdd = jd.q, jd.qd, jd.qdd
+            elif not self.policy.swivel_min_norm_fallback:  # hold where the arm was asked to be
+                q, qd, qdd = self._q_d, np.zeros(4), np.zeros(4)
+            else:
+                # the swivel's path leaves the joint limits here: minimum norm for this tick,
+                # and the swivel's path restarts from where that leaves joint 3
+                mn = cartesian_to_joint_desired(self._q_d, self._p_d, self._v_d, self._a_d, seed)
+                q, qd, qdd = mn.q, mn.qd, mn.qdd
+                sw = self._swivel
+                if t < sw.t2 - 1e-3:
+                    self._swivel = SwivelPath.build(t, float(q[2]), float(qd[2]), sw.t2, sw.sample(sw.t2)[0])
+                else:
+                    self._swivel = SwivelPath.build(t, float(q[2]), 0.0, t + 1e-3, float(q[2]))
+        self._t_ik = t
+        self._qd_d, self._qdd_d = np.asarray(qd, float), np.asarray(qdd, float)
+        return np.asarray(q, float), self._qd_d, self._qdd_d
 
     def _initial_motion(self, t: float) -> None:
         """4.3: with little data, start toward the peak of the toss (gravity assumed)."""
@@ -364,15 +444,14 @@ class Catcher:
         a_d = clamp_acceleration(a_d, ACCEL_LIMIT)
         self._p_d, self._v_d, self._a_d = np.asarray(p_d, float), np.asarray(v_d, float), a_d
 
-        jd = self.ik.update(t, self._p_d, self._v_d, self._a_d)
-        q_d, qd_d, qdd_d = jd.q, jd.qd, jd.qdd
+        q_d, qd_d, qdd_d = self._joint_desired(t)
         self._q_d = q_d
         s = self.arm.read()
         self.arm.command(self.controller.step(t, s.q, s.qd, q_d, qd_d, qdd_d))
 
         # the Talon: fingers across the ball's path (4.6), from the catch velocity
         if self.phase in ("catching",) and self._plan is not None and self._plan.v_catch is not None:
-            q_catch = self._q_d
+            q_catch = self._q_d if self._q_catch is None else self._q_catch
             self._forearm = forearm_angle(q_catch, self._plan.v_catch, fallback=self._forearm)
             self.talon.set_forearm(self._forearm)
         self.log.arm.append((t, self._p_d.copy(), wam_kin.endpoint(s.q), self._v_d.copy(), self._a_d.copy()))
