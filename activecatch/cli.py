@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="; ".join(f"{k}: {v[1]}" for k, v in sorted(EXPERIMENTS.items())))
     exp.add_argument("--out", type=_out_dir, required=True, help="output folder")
     exp.add_argument("--seed", type=_seed, default=0, help="seed (non-negative integer)")
+    exp.add_argument("--objects", type=_positive_int, default=None,
+                     help="number of floor objects (grasp-sort only)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
     return parser
@@ -119,6 +121,14 @@ def main(argv: list[str] | None = None) -> int:
         from activecatch.experiments import EXPERIMENTS, load
 
         options = {}
+        if args.objects is not None:
+            if args.name != "grasp-sort":
+                print(f"activecatch experiment: {args.name} has no --objects option", file=sys.stderr)
+                return 2
+            if args.objects > 40:
+                print(f"activecatch experiment: --objects must be at most 40, got {args.objects}", file=sys.stderr)
+                return 2
+            options["objects"] = args.objects
         if args.rendered:
             if not EXPERIMENTS[args.name][2]:
                 print(f"activecatch experiment: {args.name} has no --rendered option", file=sys.stderr)
