@@ -6,9 +6,9 @@ Run: .venv/bin/python benchmarks/bench_planning.py
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
+from _timing import time_per_call
 
 from activecatch.kinematics import wam_ik
 from activecatch.planning import (
@@ -21,13 +21,7 @@ from activecatch.planning import (
 
 
 def _time(label: str, fn, args_list, repeat: int = 3) -> None:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for args in args_list:
-            fn(*args)
-        best = min(best, (time.perf_counter() - t0) / len(args_list))
-    print(f"{label:<52s} {best * 1e6:9.1f} us/call")
+    time_per_call(label, fn, args_list, repeat, width=52, decimals=1)
 
 
 def main(n: int = 300, seed: int = 0) -> None:

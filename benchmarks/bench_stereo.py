@@ -5,21 +5,15 @@ Run: .venv/bin/python benchmarks/bench_stereo.py
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
+from _timing import time_per_call
 
 from activecatch.geometry import stereo
 
 
 def _time(label: str, fn, args_list, repeat: int = 3) -> None:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for args in args_list:
-            fn(*args)
-        best = min(best, (time.perf_counter() - t0) / len(args_list))
-    print(f"{label:<44s} {best * 1e6:8.2f} us/call")
+    time_per_call(label, fn, args_list, repeat, width=44, decimals=2)
 
 
 def main(n: int = 5000, seed: int = 0) -> None:

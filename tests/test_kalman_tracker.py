@@ -16,39 +16,7 @@ from activecatch.estimation.kalman_tracker import (
     transition,
 )
 
-T_D = 0.035
-EYE_HZ = 400.0
-
-
-def simulate(tracker, target, t_end, rng=None, sigma=0.0, delay=T_D, drop=0.0, frame_period=1 / 60.0):
-    """Closed loop with a perfect eye (as in test_joint_tracker): eyes on the
-    reference at 400 Hz, 60 Hz images of target - eye (+ noise) arriving
-    ``delay`` after capture. Returns tick times and reference errors."""
-    n = tracker.n_joints
-    q_start = np.asarray(target(0.0), dtype=float)
-    pending = []
-    next_capture, m = 0.0, 0
-    ts, errs = [], []
-    for i in range(int(round(t_end * EYE_HZ)) + 1):
-        t = i / EYE_HZ
-        while pending and pending[0][0] <= t + 1e-12:
-            ta, tc, off = pending.pop(0)
-            tracker.measure(tc, ta, off)
-        q_eye = tracker.reference(t)[0] if tracker.has_track else q_start
-        tracker.record_eye(t, q_eye)
-        ts.append(t)
-        errs.append(q_eye - target(t))
-        while next_capture <= t + 1e-12:
-            tc = next_capture
-            off = target(tc) - tracker.history.at(tc)
-            if sigma > 0.0:
-                off = off + sigma * rng.standard_normal(n)
-            if drop > 0.0 and rng.random() < drop:
-                off = None
-            pending.append((tc + delay, tc, off))
-            m += 1
-            next_capture = m * frame_period
-    return np.array(ts), np.array(errs)
+from tracker_sim import T_D, simulate
 
 
 def ca_target(t):
