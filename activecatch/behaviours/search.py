@@ -133,10 +133,16 @@ class SearchParams:
     overall_timeout_s: float = 60.0
     kp: tuple[float, float] = (4.0, 4.0)  # the 2 kHz servo (N m/rad), as behaviours.eyes
     kd: tuple[float, float] = (0.08, 0.08)
+    # choose (off by default, as for one ball): a servoing camera follows the blob nearest its
+    # set point instead of the largest, so that with several objects in view (the floor
+    # objects of 3.5) it stays on the one it acquired
+    follow_nearest: bool = False
+    # rad, around the direction of an ignored floor point (``ignore_points_feg``)
+    ignore_point_radius: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("pan_speed", "move_speed", "accel", "line_spacing", "min_range", "centre_tol_px",
-                     "z_tolerance", "ignore_radius", "lost_s", "reach_tol", "centre_timeout_s", "move_timeout_s",
+                     "z_tolerance", "ignore_radius", "ignore_point_radius", "lost_s", "reach_tol", "centre_timeout_s", "move_timeout_s",
                      "overall_timeout_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -230,13 +236,17 @@ class EyeSearch:
     ``link``: the vision link (this block takes every packet); ``gravity``:
     camera -> G(q) feed-forward or None; ``floor_z_feg``: the height of an
     object's centre on the floor in the FEG frame (default: the floor,
-    ``RoomLayout.feg_height`` below the eyes, plus the ball's radius).
+    ``RoomLayout.feg_height`` below the eyes, plus the ball's radius);
+    ``ignore_points_feg``: points (FEG frame, m) whose blobs no camera looks at
+    (within ``ignore_point_radius`` of the direction to them; e.g. the sorting
+    bins' contents or an object given up on, 3.5).
     """
 
     def __init__(self, gimbals: Sequence[JointDevice], link, region: SearchRegion, mode: str = FLOOR,
                  params: SearchParams = SearchParams(), gravity: Mapping[int, Callable] | None = None,
                  floor_z_feg: float | None = None, camera: CameraModel = DEFAULT.camera,
-                 half_baseline: float = DEFAULT.room.half_baseline, colour: str | None = None):
+                 half_baseline: float = DEFAULT.room.half_baseline, colour: str | None = None,
+                 ignore_points_feg: Sequence = ()):
         if mode not in (FLOOR, GENERAL):
             raise ValueError(f"mode must be {FLOOR!r} or {GENERAL!r}, got {mode!r}")
         if len(gimbals) != 2:
@@ -246,6 +256,10 @@ class EyeSearch:
         self.camera, self.D, self.colour = camera, half_baseline, colour
         self.floor_z = (-DEFAULT.room.feg_height + DEFAULT.ball.radius) if floor_z_feg is None else float(floor_z_feg)
         self.cams = [_Cam(k + 1, g, EyeHistory(2, 512, 0.005)) for k, g in enumerate(gimbals)]
+        pts = [np.asarray(p, float) for p in ignore_points_feg]
+        # per camera: the directions (tilt, pan) of the ignored points
+        self._ignored_dirs = {k: [np.array(gg.angles_of_direction(p - gg.rotation_center(k, half_baseline)))
+                                  for p in pts] for k in (1, 2)}
         self.state = "start"
         self.t_state = None
         self.t_start = None
@@ -346,14 +360,24 @@ class EyeSearch:
         if q_then is None:
             return None
         cm = self.camera
+        p = self.params
+        near = p.follow_nearest and cam.servo_q is not None
+        best, best_d = None, math.inf
         for b in packet.blobs:
-            if b.pixels < self.params.min_pixels:
+            if b.pixels < p.min_pixels:
                 continue
             d = np.array(servo_exact(q_then[0], q_then[1], b.col, b.row, cm))
-            if ignore and any(np.max(np.abs(d - g)) < self.params.ignore_radius for g in self.ignored):
+            if ignore and any(np.max(np.abs(d - g)) < p.ignore_radius for g in self.ignored):
                 continue
-            return d, max(abs(b.col - cm.cx), abs(b.row - cm.cy))
-        return None
+            if any(np.max(np.abs(d - g)) < p.ignore_point_radius for g in self._ignored_dirs[cam.index]):
+                continue
+            found = d, max(abs(b.col - cm.cx), abs(b.row - cm.cy))
+            if not near:
+                return found
+            dist = float(np.max(np.abs(d - cam.servo_q)))
+            if dist < best_d:
+                best, best_d = found, dist
+        return best
 
     def _servo_packet(self, cam: _Cam, found, t: float) -> None:
         if found is None:
@@ -594,9 +618,10 @@ class EyeSearch:
 
 def run_search(loop, link, gimbals: Sequence[JointDevice], region: SearchRegion, mode: str = FLOOR,
                params: SearchParams = SearchParams(), gravity=None, floor_z_feg: float | None = None,
-               rates=DEFAULT.rates) -> tuple[SearchResult, EyeSearch]:
+               rates=DEFAULT.rates, ignore_points_feg: Sequence = ()) -> tuple[SearchResult, EyeSearch]:
     """Run a search in a ``MultiRateLoop`` until it ends (or its overall time-out)."""
-    search = EyeSearch(gimbals, link, region, mode, params, gravity, floor_z_feg)
+    search = EyeSearch(gimbals, link, region, mode, params, gravity, floor_z_feg,
+                       ignore_points_feg=ignore_points_feg)
     loop.add_block("eye_search", rates.eye_control_hz, search.update)
     try:
         loop.run_until(loop.time + params.overall_timeout_s + 0.1, stop=lambda: search.done)

@@ -139,3 +139,78 @@ def object_axis(
             f"ambiguous: the two planes are {math.degrees(angle):.3f} deg from parallel",
         )
     return AxisEstimate(_canonical_sign(cr / s), True, False, angle)
+
+
+def square_pixel_shape(aspect: float, angle: float, camera_model: CameraModel = DEFAULT.camera) -> tuple[float, float]:
+    """A blob's aspect and major axis on a grid of square pixels (2.3, 3.2.3).
+
+    The board takes its moments in pixel units, and the pixels are not square
+    (fy = 1.25 fx, ``vision.packet``): a sphere then images as aspect ~1.25. The
+    blob's second-moment ellipse (principal moments in the ratio aspect^2 : 1,
+    major axis at ``angle``) is rescaled so that a pixel's height counts fx/fy of
+    its width, i.e. into equal angles on the image. Returns (aspect on square
+    pixels, the image angle *on the board's pixel grid* of that major axis), the
+    latter for :func:`image_line_plane`, which takes pixel-grid angles.
+    """
+    a = float(aspect)
+    phi = float(angle)
+    if not (math.isfinite(a) and a >= 1.0 and math.isfinite(phi)):
+        raise ValueError(f"need a finite aspect >= 1 and a finite angle, got {aspect!r}, {angle!r}")
+    # covariance of the blob in (col, up) pixel units, up to scale
+    c, s = math.cos(phi), math.sin(phi)
+    R = np.array([[c, -s], [s, c]])
+    C = R @ np.diag([a * a, 1.0]) @ R.T
+    k = camera_model.fx / camera_model.fy  # one row spans k column widths of angle
+    S = np.diag([1.0, k])
+    ev, vec = np.linalg.eigh(S @ C @ S)
+    a_sq = math.sqrt(max(ev[1], 1e-300) / max(ev[0], 1e-300))
+    u = vec[:, 1]  # major axis, square units (col, up)
+    angle_px = math.atan2(u[1] / k, u[0])  # back to pixel-grid units
+    if angle_px <= -math.pi / 2:
+        angle_px += math.pi
+    elif angle_px > math.pi / 2:
+        angle_px -= math.pi
+    return max(a_sq, 1.0), angle_px
+
+
+def floor_axis(
+    views,
+    camera_model: CameraModel = DEFAULT.camera,
+    half_baseline: float = HALF_BASELINE,
+    up_feg=(0.0, 0.0, 1.0),
+) -> AxisEstimate:
+    """Major axis of an object lying on the floor from one or both cameras (3.2.3, Fig. 3-8).
+
+    ``views``: per camera that sees the object, (camera 1 or 2, image angle phi,
+    blob centre (col, row), tilt, pan). Each camera's image line and focal point
+    span a plane holding the axis (:func:`image_line_plane`); an object lying on
+    the floor also has its axis level (normal to ``up_feg``, the floor's normal in
+    the FEG frame, whose z is up). The axis is the level unit vector u minimising
+    sum_k (n_k . u)^2: with one camera, the level line of its plane (so an object
+    seen by one eye only, "Obstructed" in 3.4.1, still gets an axis); with two,
+    the least-squares compromise, which stays well posed where the two planes are
+    near parallel (the "special cases" of 3.2.3, :func:`object_axis`) as long as
+    neither plane is itself near level. ``normal_angle`` reports the smallest
+    angle between a plane and the floor; below 5 deg (choose) it is invalid.
+    """
+    up = np.asarray(up_feg, float)
+    up = up / np.linalg.norm(up)
+    e1 = np.cross(up, [1.0, 0.0, 0.0])
+    if np.linalg.norm(e1) < 1e-6:
+        e1 = np.cross(up, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    M = np.zeros((2, 2))
+    tilt_min = math.pi / 2
+    for cam, phi, centre, tilt, pan in views:
+        _, n = image_line_plane(phi, centre, tilt, pan, int(cam), camera_model, half_baseline)
+        m = np.array([n @ e1, n @ e2])
+        tilt_min = min(tilt_min, math.atan2(float(np.linalg.norm(m)), abs(float(n @ up))))
+        M += np.outer(m, m)
+    if not views:
+        return AxisEstimate(None, False, False, 0.0, "no camera sees the object")
+    if tilt_min < math.radians(5.0):
+        return AxisEstimate(None, False, True, tilt_min, "a camera's plane is near level: the axis is undetermined")
+    w, v = np.linalg.eigh(M)
+    u = v[0, 0] * e1 + v[1, 0] * e2
+    return AxisEstimate(_canonical_sign(u / np.linalg.norm(u)), True, False, tilt_min)
