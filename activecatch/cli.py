@@ -73,6 +73,14 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=_positive_int, default=1, help="worker processes (positive integer)")
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
 
+    game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
+    game.add_argument("--rounds", type=_positive_int, default=10, help="number of rounds (positive integer)")
+    game.add_argument("--seed", type=_seed, default=0, help="game seed (non-negative integer)")
+    game.add_argument("--policy", choices=POLICY_CHOICES, default="improved", help="catching policy")
+    game.add_argument("--out", type=_out_dir, default=Path("out/game"), help="output folder")
+    game.add_argument("--audio", action="store_true", help="spoken cues (needs espeak-ng) mixed into the video")
+    game.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
+
     from activecatch.experiments import EXPERIMENTS
 
     exp = sub.add_parser("experiment", help="run one of the thesis's experiments")
@@ -104,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "catch":
         return _catch(args)
+    if args.command == "game":
+        return _game(args)
     if args.command == "campaign":
         from activecatch.experiments.campaign import run_campaign
 
@@ -159,6 +169,27 @@ def _catch(args) -> int:
     print(json.dumps({k: summary[k] for k in (
         "seed", "policy", "caught", "failure_mode", "catch_time_after_release", "catch_point_wam")}, indent=2))
     print(f"wrote {out}/summary.json" + ("" if video is None else f", {video}") + " and figures")
+    return 0
+
+
+def _game(args) -> int:
+    """The game of catch: summary.json (per-round records with their toss seeds) and,
+    unless --no-video, game.mp4 (with --audio, game_with_audio.mp4)."""
+    from activecatch.experiments import game
+
+    if args.audio:
+        from activecatch.experiments.game_audio import AudioUnavailable, require_espeak
+
+        try:
+            require_espeak()
+        except AudioUnavailable as err:
+            print(f"activecatch game: {err}", file=sys.stderr)
+            return 2
+    summary = game.run(args.out, rounds=args.rounds, seed=args.seed, policy=args.policy, audio=args.audio,
+                       video=not args.no_video)
+    print(json.dumps({k: summary[k] for k in (
+        "rounds", "catches", "floor_recoveries", "throws_back_reached", "stuck", "sim_seconds")}, indent=2))
+    print(f"wrote {args.out}/summary.json" + ("" if args.no_video else f" and {args.out}/game.mp4"))
     return 0
 
 

@@ -335,3 +335,51 @@ class ThrowerActor:
         data.qvel[va : va + 6] = self._ball_qvel[k]
         if k == self._k_release:
             self.released = True
+
+
+class ShiftedThrowerActor:
+    """A ``ThrowerActor`` whose toss starts at a later simulated time (the game
+    of catch, 4.8: every round's toss begins where the game has got to).
+
+    Until :meth:`start` is called the thrower stands with the ball in the hand
+    at the toss's start pose (the person waits for the robot to look); after
+    ``start(t0)`` the toss runs as ``ThrowerActor`` would at time ``t - t0``,
+    so the release is at ``t0 + toss.t_release``. ``t0`` is put on the physics
+    tick grid. The actor's table stays that of the unshifted toss (no growth
+    with the game's length). Same interface as ``ThrowerActor`` (``active``,
+    ``apply``, ``released``) so ``Twin`` drives it unchanged.
+    """
+
+    def __init__(self, toss: Toss, index, dt: float = DEFAULT.rates.physics_dt):
+        self._actor = ThrowerActor(toss, index, dt)
+        self.toss = toss
+        self.dt = dt
+        self.t0: float | None = None
+
+    @property
+    def released(self) -> bool:
+        return self._actor.released
+
+    @released.setter
+    def released(self, value: bool) -> None:
+        self._actor.released = bool(value)
+
+    def start(self, t0: float) -> float:
+        """Begin the toss at ``t0`` (rounded up to a tick); returns the release time."""
+        self.t0 = math.ceil(float(t0) / self.dt - 1e-9) * self.dt
+        return self.t0 + self.toss.t_release
+
+    @property
+    def t_release(self) -> float | None:
+        return None if self.t0 is None else self.t0 + self.toss.t_release
+
+    def _local(self, t: float) -> float:
+        if self.t0 is None:
+            return 0.0
+        return max(0.0, t - self.t0)
+
+    def active(self, t: float) -> bool:
+        return self.t0 is None or self._actor.active(self._local(t))
+
+    def apply(self, data, t: float) -> None:
+        self._actor.apply(data, self._local(t))

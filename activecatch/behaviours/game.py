@@ -1,0 +1,916 @@
+"""The game of catch (4.8, Fig. 4-7): the robot catches, checks, and tosses the ball back.
+
+Fig. 4-7's infinite loop, one round at a time, as a state machine whose every
+state has a time-out and a way home:
+
+``ready``
+    the arm goes to the catching home pose, the hand opens, and the eyes search
+    the throwers' region for the ball in the thrower's hand (``EyeSearch``,
+    general mode, 3.4.1). The thrower holds the ball until the eyes have found
+    it (the person waits for the robot to look; the "found" cue of 4.8).
+``wait_toss``
+    the eyes track the ball (``EyeSystem``) and the catcher of Fig. 4-1
+    (``behaviours.catching.Catcher``) waits for the toss trigger (4.2.1).
+``catching``
+    the catching sequence runs until its outcome is known. The robot decides
+    from its own sensors: a ball between the fingers stops them short of
+    closing (the Talon's finger encoders); the twin's contact physics
+    (``GraspJudge``) gives the game's count of real catches.
+``to_zero``, ``verify``
+    caught: the arm goes to its vertical zero position (WAM joints all zero)
+    and the eyes look at the hand's end point (forward kinematics of the
+    encoders through the inverse of the calibration, 3.3) and triangulate the
+    ball there (eqs. 3.20-3.22); within ``verify_radius`` of the end point it
+    is in the hand.
+``throw``, ``flight``
+    the arm turns to face the thrower, leans back and swings forward in joint
+    space, and the Talon opens so the ball leaves on a path to the thrower's
+    hand (:func:`plan_throw`); the thrower catches what passes within
+    ``reach_radius`` of its hand.
+``settle``, ``floor_search``, ``arm_away``, ``pick``
+    missed (or the ball was not in the hand): the ball comes to rest, the eyes
+    search the floor with the consistency checks of Fig. 3-10 (``EyeSearch``,
+    floor mode); if the view is obstructed or nothing is found the arm moves
+    out of the eyes' way and the search is run again; the ball found, the
+    grasp sequence of Fig. 3-12 picks it up (``GraspController.grasp``) and
+    the round goes on at ``to_zero`` (check with the eyes, toss back).
+``recover``
+    the way home: the hand opens, the arm goes home, and the round ends
+    ``stuck`` with its cause. The game goes on with the next round (the human
+    picks the ball up and starts again).
+
+:func:`run_states` is the engine: it enters states, polls them between
+short advances of simulated time, applies each state's time-out and the
+round's overall limit, and never loops without time moving on. It knows
+nothing of the twin (a test drives it with fakes).
+
+Time is the loop's simulated time throughout; nothing reads the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from activecatch.behaviours.catching import Calibration, Catcher, CatchPolicy
+from activecatch.behaviours.eyes import EyeSystem
+from activecatch.behaviours.grasp import GraspController, JointPath
+from activecatch.behaviours.search import FLOOR, FOUND, GENERAL, EyeSearch, SearchParams, SearchRegion
+from activecatch.config import DEFAULT, GRAVITY
+from activecatch.geometry import gimbal as gg
+from activecatch.geometry import stereo
+from activecatch.kinematics import wam as wam_kin
+from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fly_with_drag
+
+STUCK, DONE = "stuck", "done"
+
+
+# ---------------------------------------------------------------------------- the engine
+@dataclass
+class State:
+    """One state: ``enter(t)`` once on entry (it may run the world itself, bounded by
+    its own time-outs), ``poll(t)`` after every advance: the next state's name, or None
+    to stay. ``timeout`` s after entry the machine goes to ``way_home``."""
+
+    name: str
+    timeout: float
+    poll: Callable[[float], str | None]
+    enter: Callable[[float], None] | None = None
+    way_home: str = "recover"
+
+
+@dataclass
+class RoundOutcome:
+    status: str  # DONE or STUCK
+    cause: str | None
+    t_start: float
+    t_end: float
+    trace: list = field(default_factory=list)  # (t, state entered)
+    events: list = field(default_factory=list)  # (t, what happened)
+
+
+class Machine:
+    """Where a round's states put their notes: ``cause`` (why the round cannot
+    finish) and ``events``."""
+
+    def __init__(self) -> None:
+        self.cause: str | None = None
+        self.events: list = []
+
+    def fail(self, t: float, cause: str, to: str = "recover") -> str:
+        if self.cause is None:
+            self.cause = cause
+        self.events.append((t, cause))
+        return to
+
+
+def run_states(states: dict[str, State], start: str, clock: Callable[[], float], advance: Callable[[float], None],
+               machine: Machine | None = None, step: float = 0.02, round_limit: float = 150.0,
+               max_transitions: int = 200) -> RoundOutcome:
+    """Run the states from ``start`` to DONE or STUCK (see the module docstring).
+
+    ``advance(dt)`` moves the world on by ``dt`` s; ``clock()`` reads its time.
+    Guarantees an end: each state's time-out, the round's ``round_limit`` (s of
+    simulated time), at most ``max_transitions`` state changes, and a clock that
+    does not move on ends the round ``stuck``.
+    """
+    m = machine if machine is not None else Machine()
+    t0 = clock()
+    out = RoundOutcome(STUCK, None, t0, t0)
+    name = start
+    transitions = 0
+    max_polls = int(math.ceil(round_limit / step)) + 10 * max_transitions + 10
+
+    def finish(status: str) -> RoundOutcome:
+        out.status = status
+        out.cause = None if status == DONE else (m.cause or "unknown")
+        out.t_end = clock()
+        out.events = list(m.events)
+        return out
+
+    polls = 0
+    while True:
+        if name in (DONE, STUCK):
+            return finish(name)
+        if name not in states:
+            m.fail(clock(), f"no state {name!r}")
+            return finish(STUCK)
+        st = states[name]
+        transitions += 1
+        if transitions > max_transitions:
+            m.fail(clock(), f"more than {max_transitions} state changes in one round")
+            return finish(STUCK)
+        t_enter = clock()
+        out.trace.append((t_enter, name))
+        if st.enter is not None:
+            st.enter(t_enter)
+        nxt = None
+        while nxt is None:
+            t = clock()
+            polls += 1
+            if t - t0 > round_limit or polls > max_polls:
+                why = (f"round limit {round_limit:.0f} s reached in state {name}" if t - t0 > round_limit
+                       else f"the clock stopped in state {name}")
+                m.fail(t, why)
+                return finish(STUCK)
+            if t - t_enter > st.timeout:
+                m.events.append((t, f"time-out in {name} after {st.timeout:.1f} s"))
+                nxt = STUCK if name == "recover" else st.way_home
+                if nxt in ("recover", STUCK) and m.cause is None:
+                    m.cause = f"time-out in {name}"
+                break
+            nxt = st.poll(t)
+            if nxt is None:
+                t_before = clock()
+                advance(step)
+                if clock() <= t_before:
+                    m.fail(clock(), f"the clock stopped in state {name}")
+                    return finish(STUCK)
+        name = nxt
+
+
+# ---------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class GameParams:
+    """Choices of the game (the thesis gives the flow chart of Fig. 4-7, no numbers)."""
+
+    #: the thrower catches a ball whose centre passes within this of its hand (choose:
+    #: a person reaches ~0.35 m around the hand without stepping)
+    reach_radius: float = 0.35
+    #: the thrower's hand, waiting for the ball back: where it let go of its toss
+    #: (waist height in front of the person, choose)
+    #: eyes' check of the ball in the hand: triangulated within this of the end point
+    #: (choose: ball radius + finger span + calibration error, ~3.3 residuals)
+    verify_radius: float = 0.10
+    #: fingers stopped above this angle hold something (rad, choose: empty they close to
+    #: the squeeze target, -0.3 rad, control.talon_servo; round the 6.5 cm ball they
+    #: stop near 0, measured in the twin)
+    finger_held_q: float = -0.15
+    toss_delay: float = 0.3  # s from "found" to the thrower starting the swing (choose)
+    settle_time: float = 1.2  # s for a missed ball to come to rest before the floor search (choose)
+    # state time-outs, s (choose: each a few times what the state needs in the twin)
+    ready_timeout: float = 40.0
+    wait_toss_margin: float = 1.0  # after the expected release
+    catch_timeout: float = 4.0
+    to_zero_timeout: float = 4.0
+    verify_timeout: float = 2.0
+    throw_timeout: float = 5.0
+    flight_timeout: float = 3.0
+    floor_search_timeout: float = 70.0
+    arm_away_timeout: float = 4.0
+    pick_timeout: float = 30.0
+    recover_timeout: float = 5.0
+    round_limit: float = 200.0
+    #: the arm's controller between catches (choose: PD with the model's gravity; a fresh
+    #: adaptive controller taking over a moving arm after a catch adapted itself into
+    #: oscillations of the elbow swivel at the straight-up pose)
+    mover_controller: str = "pd"
+    throw_controller: str = "pd"
+    max_floor_attempts: int = 3
+    # the throw (plan_throw)
+    throw_elevation: float = math.radians(40.0)  # release velocity above horizontal (choose)
+    throw_backswing: float = 0.9  # rad the arm leans back further than the release angle (choose)
+    throw_follow: float = 0.6  # rad past the cruise to stop in (choose)
+    throw_cruise: float = 0.12  # s at constant speed either side of the release (choose)
+    #: the fingers start opening this long before the planned release (choose: the fingers
+    #: open at ~4 rad/s and free the ball ~0.4 rad open, measured in the twin)
+    open_lead: float = 0.10
+    #: the release speed the plan asks for, times this (choose: the arm's PD lag and the
+    #: fingers' drag on the leaving ball, measured in the twin)
+    throw_speed_gain: float = 1.0
+
+
+GAME = GameParams()
+#: The floor search's pose (WAM joints): folded back and down, out of the eyes' view (floor_map).
+ARM_AWAY_Q = np.array([0.0, -1.9, 0.0, 0.0])
+WAM_ZERO = np.zeros(4)
+
+
+def thrower_region(seeds=range(1000, 1060), margin: float = 0.06) -> SearchRegion:
+    """Joint-space region (both eyes) covering the ball in the thrower's hand before
+    the swing, over sample tosses of the documented distribution (choose: 60 seeds
+    outside those the game draws, plus ``margin`` rad)."""
+    from activecatch.sim.thrower import sample_toss
+
+    room = DEFAULT.room
+    tilts, pans = [], ([], [])
+    for s in seeds:
+        p_feg = room.world_to_feg(sample_toss(int(s)).hand(0.0)[0])
+        for k in (1, 2):
+            c = gg.rotation_center(k, room.half_baseline)
+            tl, pn = gg.angles_of_direction(p_feg - c)
+            tilts.append(tl)
+            pans[k - 1].append(pn)
+    lim_t, lim_p = DEFAULT.feg.tilt_range - 1e-3, DEFAULT.feg.pan_range - 1e-3
+
+    def rng(v, lim):
+        return (max(-lim, min(v) - margin), min(lim, max(v) + margin))
+
+    return SearchRegion(rng(tilts, lim_t), rng(pans[0], lim_p), rng(pans[1], lim_p))
+
+
+def floor_region(x_range=(0.0, 1.0), y_range=(-0.8, 0.8), margin: float = 0.04) -> SearchRegion:
+    """Joint-space region (both eyes) covering the foam around the arm where a missed
+    ball comes to rest, world x-y ranges (choose: the arm's floor reach, ~1 m)."""
+    room = DEFAULT.room
+    z = DEFAULT.ball.radius
+    tilts, pans = [], ([], [])
+    for x in np.linspace(*x_range, 5):
+        for y in np.linspace(*y_range, 5):
+            p_feg = room.world_to_feg(np.array([x, y, z]))
+            for k in (1, 2):
+                tl, pn = gg.angles_of_direction(p_feg - gg.rotation_center(k, room.half_baseline))
+                tilts.append(tl)
+                pans[k - 1].append(pn)
+    lim_t, lim_p = DEFAULT.feg.tilt_range - 1e-3, DEFAULT.feg.pan_range - 1e-3
+
+    def rng(v, lim):
+        return (max(-lim, min(v) - margin), min(lim, max(v) + margin))
+
+    return SearchRegion(rng(tilts, lim_t), rng(pans[0], lim_p), rng(pans[1], lim_p))
+
+
+# ---------------------------------------------------------------------------- the throw
+@dataclass(frozen=True)
+class ThrowPlan:
+    """Joint-space throw: yaw ``q1`` to face the thrower, joint 2 swings from
+    ``phi_back`` through the release angle ``phi_release`` at ``omega`` rad/s."""
+
+    q1: float
+    phi_back: float
+    phi_release: float
+    omega: float
+    p_release_wam: np.ndarray
+    v_release_wam: np.ndarray
+    p_target_wam: np.ndarray
+
+    def to_json(self) -> dict:
+        return {"q1": self.q1, "phi_back": self.phi_back, "phi_release": self.phi_release, "omega": self.omega,
+                "p_release_wam": self.p_release_wam.tolist(), "v_release_wam": self.v_release_wam.tolist(),
+                "p_target_wam": self.p_target_wam.tolist()}
+
+
+def _arm_point(q1: float, phi: float) -> tuple[np.ndarray, np.ndarray]:
+    """End point (WAM frame) and its unit tangent d/dphi for joints (q1, phi, 0, 0)."""
+    q = np.array([q1, phi, 0.0, 0.0])
+    p = wam_kin.endpoint(q)
+    h = 1e-6
+    d = (wam_kin.endpoint(q + [0, h, 0, 0]) - wam_kin.endpoint(q - [0, h, 0, 0])) / (2 * h)
+    return p, d
+
+
+def plan_throw(p_target_wam, params: GameParams = GAME) -> ThrowPlan:
+    """A throw that lands the ball on ``p_target_wam`` (4.8: "tosses the ball back in the
+    direction of the thrower"): the arm straight (joints 3, 4 at zero) turns about
+    joint 1 so that joint 2 swings in the vertical plane through the target; the ball
+    leaves the end point on the arc's tangent, which points ``throw_elevation`` above
+    the horizontal at the release angle; the speed is shot with air drag
+    (``sim.thrower.fly_with_drag``) to reach the target's distance at its height."""
+    p_t = np.asarray(p_target_wam, float)
+    if p_t.shape != (3,) or not np.all(np.isfinite(p_t)):
+        raise ValueError("p_target_wam must be a finite 3-vector")
+    az = math.atan2(p_t[1], p_t[0])
+    # positive joint 2 leans the arm toward -x at q1 = 0 (twin.WAM_HOME): face the target
+    q1 = (az - math.pi + math.pi) % (2 * math.pi) - math.pi
+    lo, hi = DEFAULT.wam.lower[0], DEFAULT.wam.upper[0]
+    if not lo <= q1 <= hi:
+        raise ValueError(f"target azimuth needs joint 1 at {q1:.2f} rad, outside its range")
+    phi = -params.throw_elevation  # the tangent at -e points e above the horizontal, toward the target
+    p0, d = _arm_point(q1, phi)
+    u = d / np.linalg.norm(d)
+    k = drag_constant()
+    horiz_t = np.array([p_t[0], p_t[1]])
+    # shoot on the speed: the path's horizontal distance when it comes down to the target's height
+    def miss(speed):
+        p, v = p0.copy(), speed * u
+        dt = 0.005
+        for _ in range(2000):
+            p_new, v = fly_with_drag(p, v, dt, k, dt)
+            if v[2] < 0 and p_new[2] <= p_t[2]:
+                w = (p[2] - p_t[2]) / max(p[2] - p_new[2], 1e-9)
+                p_hit = p + w * (p_new - p)
+                r_hit = float(np.dot(p_hit[:2] - p0[:2], (horiz_t - p0[:2]) / np.linalg.norm(horiz_t - p0[:2])))
+                return r_hit - float(np.linalg.norm(horiz_t - p0[:2]))
+            p = p_new
+        return 1e3
+    s_lo, s_hi = 0.5, 15.0
+    if miss(s_hi) < 0:
+        raise ValueError("the thrower stands too far for the arm's throw")
+    for _ in range(40):
+        mid = 0.5 * (s_lo + s_hi)
+        if miss(mid) < 0:
+            s_lo = mid
+        else:
+            s_hi = mid
+    speed = 0.5 * (s_lo + s_hi) * params.throw_speed_gain
+    omega = speed / float(np.linalg.norm(d))
+    return ThrowPlan(float(q1), float(phi - params.throw_backswing), float(phi), float(omega), p0, speed * u, p_t)
+
+
+def throw_path(plan: ThrowPlan, q_now, t: float, params: GameParams = GAME, turn_time: float = 1.5):
+    """Joint set points of the throw from ``q_now`` at ``t``: a minimum-jerk move to the
+    wind-up pose (q1, phi_back, 0, 0), then joint 2 at constant angular acceleration up
+    to ``omega``, a cruise at ``omega`` for ``throw_cruise`` either side of the release
+    angle (no tangential acceleration there: the opening fingers let the ball go along
+    the arc's tangent), then constant deceleration over ``throw_follow``.
+    Returns (sample(t) -> (q_d, qd_d, qdd_d), release time, end time)."""
+    q_wind = np.array([plan.q1, plan.phi_back, 0.0, 0.0])
+    wind = JointPath(np.array([np.asarray(q_now, float), q_wind]), t, turn_time)
+    t_swing = wind.end() + 0.3  # a pause at the wind-up (choose)
+    c = params.throw_cruise
+    dphi = plan.phi_release - c * plan.omega - plan.phi_back  # accelerate up to the cruise
+    if dphi <= 0.05:
+        raise ValueError("the wind-up is too short for the throw's speed")
+    alpha = plan.omega**2 / (2 * dphi)
+    t_cruise = t_swing + plan.omega / alpha
+    t_rel = t_cruise + c
+    t_dec = t_rel + c
+    phi_dec = plan.phi_release + c * plan.omega
+    beta = plan.omega**2 / (2 * params.throw_follow)
+    t_stop = t_dec + plan.omega / beta
+
+    def sample(tt: float):
+        if tt <= t_swing:
+            return wind.sample(min(tt, wind.end()))
+        q, qd, qdd = q_wind.copy(), np.zeros(4), np.zeros(4)
+        if tt <= t_cruise:
+            s = tt - t_swing
+            q[1], qd[1], qdd[1] = plan.phi_back + 0.5 * alpha * s * s, alpha * s, alpha
+        elif tt <= t_dec:
+            q[1], qd[1] = plan.phi_release + plan.omega * (tt - t_rel), plan.omega
+        elif tt <= t_stop:
+            s = tt - t_dec
+            q[1], qd[1], qdd[1] = phi_dec + plan.omega * s - 0.5 * beta * s * s, plan.omega - beta * s, -beta
+        else:
+            q[1] = phi_dec + params.throw_follow
+        return q, qd, qdd
+
+    return sample, t_rel, t_stop
+
+
+# ---------------------------------------------------------------------------- the game
+class _PreparedSearch:
+    """An ``EyeSearch`` that starts with the eyes already at the region's first scan
+    line (choose): both eyes are first put at the raster's start and held there for
+    ``lead`` s, so the search's first fields see the region and not what the eyes
+    looked at before (the homing squares on the far wall, 3.2.1, are the ball's colour)."""
+
+    def __init__(self, game: "CatchGame", region: SearchRegion, mode: str, lead: float = 0.3):
+        self.game, self.region, self.mode, self.lead = game, region, mode, lead
+        self.t0: float | None = None
+        self.search: EyeSearch | None = None
+        hi = region.tilt[1]
+        self.q_start = [np.array([hi, region.pan1[1]]), np.array([hi, region.pan2[0]])]
+
+    @property
+    def done(self) -> bool:
+        return self.search is not None and self.search.done
+
+    @property
+    def result(self):
+        return None if self.search is None else self.search.result
+
+    def update(self, t: float) -> None:
+        if self.t0 is None:
+            self.t0 = t
+        if self.search is None and t - self.t0 < self.lead:
+            g = self.game
+            for k, gim in enumerate(g.gimbals):
+                s = gim.read()
+                ff = None if g.gravity is None else np.asarray(g.gravity[k + 1](s.q), float)
+                gim.command_servo(self.q_start[k], np.zeros(2), SearchParams().kp, SearchParams().kd, ff)
+            self.game.link.receive(t)  # what the eyes saw on the way is not the search's
+            return
+        if self.search is None:
+            g = self.game
+            self.search = EyeSearch(g.gimbals, g.link, self.region, self.mode, SearchParams(), g.gravity)
+        self.search.update(t)
+
+
+@dataclass
+class RoundRecord:
+    """What one round did (JSON-able through ``to_json``)."""
+
+    round: int
+    toss_seed: int
+    t_start: float
+    status: str = STUCK
+    cause: str | None = None
+    t_release: float | None = None
+    caught: bool = False  # the twin's contact physics (GraspJudge)
+    robot_says_caught: bool = False  # the finger encoders' verdict
+    miss_mode: str | None = None
+    floor_searches: int = 0
+    floor_recovered: bool = False
+    verified_in_hand: bool = False
+    thrown_back: bool = False
+    reached_thrower: bool = False
+    closest_to_thrower_m: float | None = None
+    ball_rest_world: list = field(default_factory=list)  # true ball position at each floor search
+    throw: dict | None = None
+    t_end: float | None = None
+    trace: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        d = dict(self.__dict__)
+        d["trace"] = [[round(t, 4), s] for t, s in self.trace]
+        d["events"] = [[round(t, 4), s] for t, s in self.events]
+        return d
+
+
+class CatchGame:
+    """The rounds of Fig. 4-7 on the twin (see the module docstring).
+
+    ``twin``: a ``sim.twin.Twin`` already reset; ``gimbals``: the eyes as the stack
+    sees them (with their errors); ``link``: the vision link (attached to the loop
+    here); ``cal``: the stack's calibration (3.3); ``make_controller(kind)``: a new arm
+    controller ("adaptive" or "pd"); ``feg_model``: the eyes' model parameters;
+    ``gravity``: the gimbals' G(q) for the searches; ``cue(t, text)``: the audio cues.
+    """
+
+    def __init__(self, twin, gimbals, link, cal: Calibration, pol: CatchPolicy, make_controller, feg_model,
+                 gravity=None, params: GameParams = GAME, cue: Callable[[float, str], None] | None = None,
+                 judge_factory=None, force_miss: Callable[[int], bool] | None = None):
+        from activecatch.control.talon_servo import TalonServo
+
+        self.twin, self.gimbals, self.link, self.cal = twin, tuple(gimbals), link, cal
+        self.policy, self.make_controller, self.feg_model = pol, make_controller, feg_model
+        self.gravity = gravity
+        self.params = params
+        self.cue = cue or (lambda t, text: None)
+        self.judge_factory = judge_factory
+        self.force_miss = force_miss or (lambda r: False)
+        self.q_home = np.array(pol.home_q, float) if pol.home_q is not None else np.array([0.0, 0.4, 0.0, 1.6])
+        self.talon = TalonServo(twin.hand, device_servo=True)
+        self.talon.open()
+        self.thrower_region = thrower_region()
+        self.floor_region = floor_region()
+        self._arm_fn: Callable | None = None
+        self._hand_fn: Callable | None = self.talon.update
+        self._eyes_fn: Callable | None = None
+        self._watch_fns: list[Callable] = []
+        self._hold_q = None
+        self._mover_ctrl = None
+        self._path = None  # callable t -> (q_d, qd_d, qdd_d)
+        self._path_end = twin.time
+        rates = twin.config.rates
+        link.attach(twin.loop)
+        twin.loop.add_block("game_eyes", rates.eye_control_hz, self._eyes_block)
+        twin.loop.add_block("game_hand", rates.eye_control_hz, self._hand_block)
+        twin.loop.add_block("game_arm", rates.arm_control_hz, self._arm_block)
+        twin.loop.add_block("game_watch", rates.eye_control_hz, self._watch_block)
+        self.move_arm(twin.arm.read().q, 0.1)
+        self.state_name = "start"
+        self.round_no = 0
+
+    # ---------------------------------------------------------------- blocks
+    def _eyes_block(self, t: float) -> None:
+        if self._eyes_fn is not None:
+            self._eyes_fn(t)
+        else:  # hold the eyes where they are
+            for k, g in enumerate(self.gimbals):
+                s = g.read()
+                if self._hold_q is None:
+                    self._hold_q = [None, None]
+                if self._hold_q[k] is None:
+                    self._hold_q[k] = s.q.copy()
+                ff = None if self.gravity is None else np.asarray(self.gravity[k + 1](s.q), float)
+                g.command_servo(self._hold_q[k], np.zeros(2), SearchParams().kp, SearchParams().kd, ff)
+
+    def _hand_block(self, t: float) -> None:
+        if self._hand_fn is not None:
+            self._hand_fn(t)
+
+    def _arm_block(self, t: float) -> None:
+        if self._arm_fn is not None:
+            self._arm_fn(t)
+
+    def _watch_block(self, t: float) -> None:
+        for fn in list(self._watch_fns):
+            fn(t)
+
+    def _set_eyes(self, fn) -> None:
+        self._eyes_fn = fn
+        self._hold_q = None
+
+    # ---------------------------------------------------------------- arm motion
+    def _mover_tick(self, t: float) -> None:
+        q_d, qd_d, qdd_d = self._path(t)
+        s = self.twin.arm.read()
+        self.twin.arm.command(self._mover_ctrl.step(t, s.q, s.qd, q_d, qd_d, qdd_d))
+
+    def _q_desired_now(self, t: float) -> np.ndarray:
+        if self._arm_fn == self._mover_tick and self._path is not None:
+            return np.asarray(self._path(t)[0], float)
+        return self.twin.arm.read().q
+
+    def move_arm(self, q_goal, duration: float) -> None:
+        """Minimum-jerk joint move from the present set point (or the encoders)."""
+        t = self.twin.time
+        q0 = self._q_desired_now(t)
+        if self._arm_fn != self._mover_tick:
+            self._mover_ctrl = self.make_controller(self.params.mover_controller)
+        jp = JointPath(np.array([q0, np.asarray(q_goal, float)]), t, max(duration, 1e-3))
+        self._path = lambda tt, jp=jp: jp.sample(min(tt, jp.end()))
+        self._path_end = jp.end()
+        self._path_goal = np.asarray(q_goal, float)
+        self._arm_fn = self._mover_tick
+
+    def arm_arrived(self, t: float, tol: float = 0.05) -> bool:
+        return t >= self._path_end and float(np.max(np.abs(self.twin.arm.read().q - self._path_goal))) < tol
+
+    # ---------------------------------------------------------------- eyes helpers
+    def aim_eyes_at_wam(self, p_wam) -> np.ndarray | None:
+        """The eyes' joint angles that look at a WAM-frame point, through the calibration."""
+        p_feg = self.cal.R.T @ (np.asarray(p_wam, float) - self.cal.t)
+        q = stereo.aim_general(p_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets)
+        return q.q if q.valid else None
+
+    def triangulate_wam(self, q_feg) -> np.ndarray | None:
+        r = stereo.triangulate_general(q_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets) \
+            if self.cal.mount_offsets is not None else stereo.triangulate(q_feg, DEFAULT.room.half_baseline)
+        return None if not r.valid else self.cal.R @ r.p + self.cal.t
+
+    def feg_to_world(self, p_feg) -> np.ndarray:
+        return DEFAULT.room.wam_to_world(self.cal.R @ np.asarray(p_feg, float) + self.cal.t)
+
+    def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
+        s = _PreparedSearch(self, region, mode)
+        self._set_eyes(s.update)
+        return s
+
+    # ---------------------------------------------------------------- one round
+    def play_round(self, r: int, toss: Toss, start: str = "ready") -> RoundRecord:
+        """One round of Fig. 4-7 with this toss; ``start`` another state to begin
+        elsewhere (``"settle"``: the ball is already on the floor)."""
+        tw, P = self.twin, self.params
+        rec = RoundRecord(r, int(toss.seed), tw.time)
+        m = Machine()
+        ctx: dict = {"attempts": 0}
+        actor = ShiftedThrowerActor(toss, tw.ix, tw.dt)
+        tw.thrower = actor
+        if start != "ready":  # the ball is elsewhere already (on the floor): the thrower stands empty-handed
+            actor.released = True
+            actor.start(tw.time)
+        actor.apply(tw.data, tw.time)
+        p_recv_world = np.asarray(toss.p_release, float)  # the thrower's hand waiting for the ball back
+        self.round_no = r
+
+        def st(name):
+            self.state_name = name
+
+        # ready: arm home, hand open, search the thrower's hand ---------------------------------
+        def ready_enter(t):
+            st("ready")
+            self.talon.open()
+            self._hand_fn = self.talon.update
+            self.move_arm(self.q_home, 2.0)
+            ctx["search"] = self._search(self.thrower_region, GENERAL)
+            ctx["searches"] = 1
+
+        def ready_poll(t):
+            s = ctx["search"]
+            if not s.done:
+                return None
+            if s.result.status != FOUND:
+                if ctx["searches"] >= 2:
+                    return m.fail(t, f"ball not found in the thrower's hand ({s.result.reason or s.result.status})")
+                ctx["searches"] += 1
+                ctx["search"] = self._search(self.thrower_region, GENERAL)
+                return None
+            if "found_t" not in ctx:
+                ctx["found_t"] = t
+                self.cue(t, "found the ball")
+            return "wait_toss" if self.arm_arrived(t, 0.08) else None
+
+        # wait for the toss trigger ------------------------------------------------------------
+        def wait_enter(t):
+            st("wait_toss")
+            eyes = EyeSystem(self.gimbals, self.link, self.policy.eyes, self.feg_model)
+            eyes.track()
+            pol = self.policy
+            if self.force_miss(r):  # the hand goes 0.5 m off the catch point: a sure miss (tests)
+                pol = replace(pol, catch_offset_wam=(0.0, 0.0, 0.5))
+            catcher = Catcher(tw.arm, tw.hand, eyes, self.cal, self.make_controller("adaptive"), self.talon,
+                              pol, self.q_home)
+            ctx["eyes"], ctx["catcher"] = eyes, catcher
+            self._set_eyes(eyes.update)
+            self._arm_fn, self._hand_fn = catcher.arm_update, catcher.hand_update
+            rec.t_release = actor.start(t + P.toss_delay)
+            if self.judge_factory is not None:
+                ctx["judge"] = self.judge_factory(tw)
+            states["wait_toss"].timeout = rec.t_release - t + P.wait_toss_margin
+
+        def wait_poll(t):
+            if ctx["catcher"].log.t_trigger is not None:
+                self.cue(t, "here it comes")
+                return "catching"
+            return None
+
+        # the catching sequence ----------------------------------------------------------------
+        def catching_poll(t):
+            c = ctx["catcher"]
+            log = c.log
+            judge = ctx.get("judge")
+            if log.t_close is not None:
+                t_verdict = log.t_close + 0.5  # experiments.catch.HELD_AFTER_CLOSE
+                if judge is not None and t >= t_verdict - judge.window and not ctx.get("judging"):
+                    ctx["judging"] = True
+                    self._watch_fns.append(lambda tt: judge.sample())
+                if t < t_verdict + 0.05:
+                    return None
+            elif c.phase == "home":
+                if t < (log.t_uncatchable or t) + 0.3:
+                    return None
+            elif t < rec.t_release + 2.5:
+                return None
+            return decide(t)
+
+        def decide(t):
+            judge = ctx.get("judge")
+            self._watch_fns.clear()
+            rec.caught = bool(judge.held()) if judge is not None else False
+            q_fingers = tw.hand.read().q[1:]
+            held = ctx["catcher"].talon.closing and float(np.min(q_fingers)) > P.finger_held_q
+            rec.robot_says_caught = bool(held)
+            if not held:
+                log = ctx["catcher"].log
+                rec.miss_mode = ("judged uncatchable" if log.uncatchable_reason else
+                                 "no close" if log.t_close is None else "not held")
+            self.cue(t, "caught it" if held else "missed")
+            ctx["eyes"].hold(ctx["eyes"].q_reported())
+            self._set_eyes(None)
+            self.move_arm(self.twin.arm.read().q, 0.2)  # take the arm over from the catcher, where it is
+            self._hand_fn = self.talon.update
+            return "to_zero" if held else "settle"
+
+        def catching_timeout_poll(t):
+            return catching_poll(t)
+
+        # to the vertical zero position, check with the eyes ---------------------------------------
+        def to_zero_enter(t):
+            st("to_zero")
+            self.talon.close(t)
+            self.move_arm(WAM_ZERO, 2.0)
+
+        def to_zero_poll(t):
+            return "verify" if self.arm_arrived(t, 0.03) else None
+
+        def verify_enter(t):
+            st("verify")
+            q = tw.arm.read().q
+            p_hand = wam_kin.endpoint(q)
+            ctx["p_hand_wam"] = p_hand
+            q_aim = self.aim_eyes_at_wam(p_hand)
+            eyes = EyeSystem(self.gimbals, self.link, self.policy.eyes, self.feg_model)
+            if q_aim is not None:
+                eyes.hold(q_aim)
+            self._set_eyes(eyes.update)
+            ctx["veyes"], ctx["v_t_track"], ctx["v_pts"] = eyes, t + 0.3, []
+
+        def verify_poll(t):
+            eyes = ctx["veyes"]
+            if t >= ctx["v_t_track"] and not eyes.tracking:
+                eyes.track()
+                eyes.pop_samples()
+            if eyes.tracking:
+                for s in eyes.pop_samples():
+                    p = self.triangulate_wam(s.q)
+                    if p is not None:
+                        ctx["v_pts"].append(p)
+            if t < ctx["v_t_track"] + 0.5:
+                return None
+            pts = ctx["v_pts"]
+            eyes.hold(eyes.q_reported())
+            if len(pts) >= 3:
+                p = np.median(np.array(pts), axis=0)
+                d = float(np.linalg.norm(p - ctx["p_hand_wam"]))
+                rec.events.append((t, f"eyes see the ball {d:.3f} m from the hand"))
+                if d <= P.verify_radius:
+                    rec.verified_in_hand = True
+                    return "throw"
+            rec.events.append((t, f"the eyes do not see the ball in the hand ({len(pts)} stereo samples)"))
+            return "settle"
+
+        # toss it back -----------------------------------------------------------------------------
+        def throw_enter(t):
+            st("throw")
+            p_t = tw.world_to_wam(p_recv_world)
+            try:
+                plan = plan_throw(p_t, P)
+            except ValueError as err:
+                ctx["throw_error"] = str(err)
+                return
+            sample, t_rel, t_stop = throw_path(plan, self._q_desired_now(t), t, P)
+            self._mover_ctrl = self.make_controller(P.throw_controller)
+            self._path, self._path_end = sample, t_stop
+            self._path_goal = sample(t_stop + 1.0)[0]
+            self._arm_fn = self._mover_tick
+            ctx["t_open"] = t_rel - P.open_lead
+            rec.throw = plan.to_json() | {"t_release_planned": t_rel}
+
+        def throw_poll(t):
+            if "throw_error" in ctx:
+                return m.fail(t, f"cannot throw: {ctx['throw_error']}")
+            if t >= ctx["t_open"] and self.talon.closing:
+                self.talon.open()
+                self.cue(t, "back to you")
+                rec.thrown_back = True
+                ctx["closest"] = math.inf
+                self._watch_fns.append(watch_flight)
+                return "flight"
+            return None
+
+        def watch_flight(t):
+            d = float(np.linalg.norm(tw.ball_position() - p_recv_world))
+            ctx["closest"] = min(ctx["closest"], d)
+
+        def flight_poll(t):
+            if ctx["closest"] <= P.reach_radius:
+                rec.reached_thrower = True
+            p = tw.ball_position()
+            if rec.reached_thrower or p[2] < 2 * DEFAULT.ball.radius + 0.01:
+                return finish_flight(t)
+            return None
+
+        def finish_flight(t):
+            rec.closest_to_thrower_m = float(ctx["closest"])
+            self._watch_fns.clear()
+            self.move_arm(self.q_home, 2.0)
+            return DONE
+
+        # the floor -----------------------------------------------------------------------------
+        def settle_enter(t):
+            st("settle")
+            self.talon.open()
+            self._hand_fn = self.talon.update
+            self.move_arm(WAM_ZERO, 1.5)
+            ctx["settle_until"] = t + P.settle_time
+
+        def settle_poll(t):
+            if t < ctx["settle_until"] or t < self._path_end:
+                return None
+            ctx["attempts"] += 1
+            if ctx["attempts"] > P.max_floor_attempts:
+                return m.fail(t, f"ball not picked up from the floor in {P.max_floor_attempts} attempts")
+            ctx["moved_away"] = False
+            return "floor_search"
+
+        def floor_enter(t):
+            st("floor_search")
+            rec.floor_searches += 1
+            rec.ball_rest_world.append(tw.ball_position().round(4).tolist())  # truth, for the record
+            ctx["search"] = self._search(self.floor_region, FLOOR)
+
+        def floor_poll(t):
+            s = ctx["search"]
+            if not s.done:
+                return None
+            res = s.result
+            rec.events.append((t, f"floor search: {res.status} {res.reason}".strip()))
+            if res.status == FOUND:
+                ctx["p_floor_world"] = self.feg_to_world(res.p_feg)
+                err = float(np.linalg.norm(ctx["p_floor_world"][:2] - tw.ball_position()[:2]))
+                rec.events.append((t, f"floor search error (truth) {err:.3f} m"))
+                self.cue(t, "found it")
+                return "pick"
+            if not ctx["moved_away"]:
+                return "arm_away"
+            return m.fail(t, f"ball not found on the floor ({res.status}: {res.reason})")
+
+        def away_enter(t):
+            st("arm_away")
+            ctx["moved_away"] = True
+            self.move_arm(ARM_AWAY_Q, 2.0)
+
+        def away_poll(t):
+            return "floor_search" if self.arm_arrived(t, 0.05) else None
+
+        def pick_enter(t):
+            st("pick")
+            self._arm_fn = self._hand_fn = None
+            self._set_eyes(None)
+            gc = GraspController(tw, self.make_controller("pd"))
+            try:
+                res = gc.grasp(ctx["p_floor_world"], None, DEFAULT.ball.radius)
+            except ValueError as err:
+                res = None
+                ctx["grasp_error"] = str(err)
+            finally:
+                tw.loop.remove("grasp_arm")
+                tw.loop.remove("grasp_hand")
+            q_d = gc.path.sample(tw.time)[0]
+            self.talon = type(self.talon)(tw.hand, device_servo=True)
+            self.talon.close(tw.time)
+            self._hand_fn = self.talon.update
+            self._arm_fn = None
+            self._path = None
+            self.move_arm(q_d, 0.05)
+            ctx["grasp"] = res
+
+        def pick_poll(t):
+            res = ctx["grasp"]
+            if res is None:
+                rec.events.append((t, f"grasp: {ctx.pop('grasp_error')}"))
+                return "settle"
+            rec.events.append((t, f"grasp: {res.cause or 'lifted'}"))
+            if res.cause == "out of reach":
+                p = tw.world_to_wam(ctx["p_floor_world"])
+                return m.fail(t, f"ball out of the arm's reach on the floor ({math.hypot(p[0], p[1]):.2f} m from the base)")
+            if res.cause is not None:
+                return "settle"
+            q_fingers = tw.hand.read().q[1:]
+            if float(np.min(q_fingers)) <= P.finger_held_q:
+                rec.events.append((t, f"grasp: the fingers closed on nothing ({np.round(q_fingers, 2).tolist()} rad; "
+                                       f"ball at {np.round(tw.ball_position(), 3).tolist()}, truth)"))
+                return "settle"
+            rec.floor_recovered = True
+            return "to_zero"
+
+        # the way home ------------------------------------------------------------------------------
+        def recover_enter(t):
+            st("recover")
+            self._watch_fns.clear()
+            self.talon.open()
+            self._hand_fn = self.talon.update
+            self._set_eyes(None)
+            self.move_arm(self.q_home, 2.0)
+
+        def recover_poll(t):
+            return STUCK if self.arm_arrived(t, 0.1) else None
+
+        states = {
+            "ready": State("ready", P.ready_timeout, ready_poll, ready_enter),
+            "wait_toss": State("wait_toss", 5.0, wait_poll, wait_enter, way_home="catching"),
+            "catching": State("catching", P.catch_timeout, catching_timeout_poll, lambda t: st("catching"),
+                              way_home="settle"),
+            "to_zero": State("to_zero", P.to_zero_timeout, to_zero_poll, to_zero_enter, way_home="verify"),
+            "verify": State("verify", P.verify_timeout, verify_poll, verify_enter, way_home="settle"),
+            "throw": State("throw", P.throw_timeout, throw_poll, throw_enter),
+            "flight": State("flight", P.flight_timeout, flight_poll, lambda t: st("flight"), way_home="flight_end"),
+            "flight_end": State("flight_end", 1.0, finish_flight),
+            "settle": State("settle", P.settle_time + 4.0, settle_poll, settle_enter),
+            "floor_search": State("floor_search", P.floor_search_timeout, floor_poll, floor_enter),
+            "arm_away": State("arm_away", P.arm_away_timeout, away_poll, away_enter),
+            "pick": State("pick", P.pick_timeout, pick_poll, pick_enter),
+            "recover": State("recover", P.recover_timeout, recover_poll, recover_enter, way_home=STUCK),
+        }
+        out = run_states(states, start, lambda: tw.time, lambda dt: tw.loop.run_until(tw.time + dt), m,
+                         round_limit=P.round_limit)
+        self._watch_fns.clear()
+        if out.status == STUCK:
+            # the way home, whatever the state: hand open, eyes still, arm home (the human picks the ball up)
+            self.talon.open()
+            self._hand_fn = self.talon.update
+            self._set_eyes(None)
+            if self._arm_fn != self._mover_tick:
+                self.move_arm(self.twin.arm.read().q, 0.1)
+            self.move_arm(self.q_home, 2.0)
+            self.cue(tw.time, "I am stuck")
+        rec.status, rec.cause, rec.t_end = out.status, out.cause, out.t_end
+        rec.trace, rec.events = out.trace, sorted(rec.events + out.events, key=lambda e: e[0])
+        return rec
