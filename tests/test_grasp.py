@@ -127,13 +127,99 @@ def test_sort_run_writes_a_consistent_summary(tmp_path):
 
     from activecatch.experiments import grasp_sort
 
-    s = grasp_sort.run(tmp_path, seed=1, objects=2)
+    s = grasp_sort.run(tmp_path, seed=1, objects=2, video=False)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk["objects"] == 2 == len(s["attempts"])
     assert 0 <= s["sorted_correctly"] <= s["picked"] <= 2
-    assert all(1 <= a <= grasp_sort.MAX_ATTEMPTS for a in s["attempts"])
-    # every attempt either picked its object or counted one failure cause
-    assert sum(s["failures"].values()) == sum(a - r["picked"] for a, r in zip(s["attempts"], s["records"]))
+    assert all(0 <= a <= grasp_sort.MAX_ATTEMPTS for a in s["attempts"])
+    # the eyes found the objects: every attempt went for a real object, found by the search
+    assert s["camera_path"] == "fast" and s["camera_fields"] > 0
+    assert s["attempts_total"] >= 1 and all(a["target"] is not None for a in s["attempt_log"])
+    assert all(a["search"] in ("Found", "Obstructed") for a in s["attempt_log"])
+    # every attempt either put its object in the bin it chose or counted one failure cause
+    ok = sum(1 for a in s["attempt_log"] if a["cause"] is None and a.get("truth_in_bin"))
+    assert sum(s["failures"].values()) == s["attempts_total"] - ok
     for r in s["records"]:
         if r["picked"]:
             assert r["final_bin"] == r["bin"]
+
+
+def _eyes_on(kind, yaw=0.7, p_xy=(0.55, 0.1), mass=0.1):
+    """One object on the floor, the eyes aimed at its true centre, the fast path keying it."""
+    from activecatch.behaviours.grasp_eyes import FloorEyes, floor_region
+    from activecatch.behaviours.servo import gravity_models
+    from activecatch.experiments import grasp_sort
+    from activecatch.geometry.stereo import aim
+    from activecatch.sim.objects import AZIMUTH_HALF_WIDTH, RADIUS_RANGE
+
+    o, tw, ix, gc = _one(kind, mass, yaw, p_xy)
+    tw.arm.set_q(grasp_sort.Q_SEARCH)  # out of the eyes' view
+    gc.path = gr.JointPath(np.array([grasp_sort.Q_SEARCH]), tw.time, 1e-3)
+    link = grasp_sort._make_link(tw, [o], 0, rendered=False)
+    eyes = FloorEyes(tw, link, tw.gimbals, gravity_models(tw), floor_region(ROOM, RADIUS_RANGE, AZIMUTH_HALF_WIDTH),
+                     -ROOM.feg_height + grasp_sort.OBJECT_CENTRE_Z)
+    q = aim(ROOM.world_to_feg(np.array(o.p_world))).q
+    for k, g in enumerate(tw.gimbals):
+        g.set_q(q[2 * k : 2 * k + 2])
+    eyes.point(q)
+    return o, tw, ix, gc, eyes
+
+
+@pytest.mark.parametrize("yaw", [-1.2, 0.3, 1.1])
+def test_the_eyes_see_a_rod_as_elongated_and_its_axis_and_the_fingers_across_it(yaw):
+    o, tw, ix, gc, eyes = _eyes_on("rod", yaw=yaw, p_xy=(0.5, -0.2))
+    looks = eyes.look(radius_px=25.0)  # aimed at the true centre, not servoed on the blob's
+    assert all(lk.sees for lk in looks)
+    shape = eyes.shape(looks)
+    assert shape["spherical"] is False and shape["aspect"] > 2.5
+    a = np.array(shape["axis_world"])
+    err = math.degrees(math.acos(min(1.0, abs(a @ o.axis_world()))))
+    assert err < 8.0
+    # the forearm angle from the eyes' axis closes the fingers across the true axis
+    q, _, _ = gr.tool_down_ik(ROOM.world_to_wam(np.array(o.p_world)), np.array([0.0, 1.0, 0.0, 1.4]))
+    R = endpoint_pose(q)[1]
+    t = gr.forearm_angle(R, a @ ROOM.R_world_wam)
+    tw.arm.set_q(q)
+    tw.hand.set_q(np.array([t, 1.0, 1.0]))
+    palm = mujoco.mj_name2id(tw.model, mujoco.mjtObj.mjOBJ_BODY, "talon_palm")
+    closing = tw.data.xmat[palm].reshape(3, 3)[:, 0]
+    assert abs(closing @ o.axis_world()) < math.sin(math.radians(10.0))
+
+
+def test_the_eyes_tell_a_ball_from_a_rod_by_aspect():
+    from activecatch.behaviours.grasp_eyes import EyeGraspParams
+
+    limit = EyeGraspParams().spherical_aspect
+    aspects = {}
+    for kind in ("ball", "rod"):
+        _, _, _, _, eyes = _eyes_on(kind, yaw=0.2, p_xy=(0.45, 0.3))
+        shape = eyes.shape(eyes.look(radius_px=25.0))
+        aspects[kind] = shape["aspect"]
+        assert shape["spherical"] is (kind == "ball")
+    assert aspects["ball"] < limit < aspects["rod"]
+    assert aspects["ball"] >= 1.0
+
+
+def test_fast_path_sees_the_objects_as_the_rendered_board_does():
+    # the fast camera path keys the floor objects (boxes and spheres) as the board keys a
+    # MuJoCo render of the same view: centre, size, square-pixel aspect and axis
+    from activecatch.geometry.orientation import square_pixel_shape
+    from activecatch.vision.board import VisionBoard
+
+    o, tw, ix, gc, eyes = _eyes_on("rod", yaw=0.5, p_xy=(0.5, -0.2))
+    from activecatch.experiments import grasp_sort
+
+    link_r = grasp_sort._make_link(tw, [o], 0, rendered=True)
+    try:
+        board = VisionBoard(1, link_r.colour_table, link_r.board_params, np.random.default_rng(0))
+        frames = link_r._cameras.capture(tw.data)
+        for k in range(2):
+            (bf,) = eyes.link._fast.analyse(tw.data, k).blobs[eyes.link.colour_table.names[0]]
+            (br,) = board.analyse(frames[k].image).blobs[link_r.colour_table.names[0]]
+            assert math.hypot(bf.col - br.col, bf.row - br.row) < 1.0
+            assert bf.pixels == pytest.approx(br.pixels, rel=0.03)
+            (af, phf), (ar, phr) = square_pixel_shape(bf.aspect, bf.angle), square_pixel_shape(br.aspect, br.angle)
+            assert af == pytest.approx(ar, rel=0.03) and af > 2.5
+            assert abs((phf - phr + math.pi / 2) % math.pi - math.pi / 2) < math.radians(2.0)
+    finally:
+        link_r.close()

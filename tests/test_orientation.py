@@ -123,3 +123,34 @@ def test_bad_input():
         orientation.object_axis([0.1], np.zeros(4))
     with pytest.raises(ValueError):
         orientation.image_line_plane(float("nan"), (0, 0), 0, 0, 1)
+
+
+def test_square_pixel_shape_undoes_the_tall_pixels():
+    # a sphere images 1.25 times taller than wide on the board's pixels (vision.packet)
+    a, ang = orientation.square_pixel_shape(CAM.fy / CAM.fx, math.pi / 2)
+    assert a == pytest.approx(1.0, abs=1e-9)
+    # a square blob on the pixel grid is wide on square pixels, its axis horizontal
+    a, ang = orientation.square_pixel_shape(1.0, 0.7)
+    assert a == pytest.approx(CAM.fy / CAM.fx) and ang == pytest.approx(0.0, abs=1e-9)
+    # a thin diagonal line keeps its pixel-grid angle
+    a, ang = orientation.square_pixel_shape(50.0, 0.6)
+    assert ang == pytest.approx(0.6, abs=1e-3) and a > 40
+
+
+@pytest.mark.parametrize("yaw_deg", [-80.0, -30.0, 0.0, 45.0, 89.0])
+def test_floor_axis_recovers_a_level_rod_from_one_or_both_cameras(yaw_deg):
+    # a level segment on the floor 2.3 m ahead of the eyes (FEG frame, z up)
+    centre = np.array([0.2, 1.3, -2.1])
+    u = np.array([math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg)), 0.0])
+    q = stereo.aim(centre).q
+    ang, cen = _observe(centre, u, q)
+    views = [(1, ang[0], cen[0], q[0], q[1]), (2, ang[1], cen[1], q[2], q[3])]
+    for vs in (views, views[:1], views[1:]):
+        est = orientation.floor_axis(vs)
+        assert est.valid
+        assert abs(abs(est.axis @ u) - 1.0) < 1e-9
+        assert abs(est.axis[2]) < 1e-12
+    # a wrong image angle gives a wrong axis: the test can fail
+    bad = orientation.floor_axis([(1, ang[0] + 0.5, cen[0], q[0], q[1])])
+    assert abs(bad.axis @ u) < 0.99
+    assert not orientation.floor_axis([]).valid

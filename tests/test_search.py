@@ -120,3 +120,17 @@ def test_scan_speed_rule():
         SearchRegion((-0.5, -0.9), (0, 0.1), (0, 0.1))
     with pytest.raises(ValueError):
         SearchRegion((-0.5, 0.0), (0, 1.0), (0, 0.1))
+
+
+def test_an_ignored_floor_point_is_not_found():
+    # the same ball as test_floor_search_finds_the_ball, its place on the ignore list (3.5:
+    # an object given up on): the raster passes over it and ends with nothing found
+    rig = build_eye_rig(0, ball_world=BALL)
+    for g in rig.gimbals:
+        g.set_q([-0.6, 0.0])
+    p_feg = rig.twin.world_to_feg(BALL)
+    params = SearchParams(follow_nearest=True)
+    res, search = run_search(rig.twin.loop, rig.link, rig.gimbals, REGION, "floor", params, gravity=rig.gravity,
+                             ignore_points_feg=[p_feg])
+    assert res.status == NO_OBJECT and not res.timed_out
+    assert "acquire" not in {s[1] for s in search.trace}

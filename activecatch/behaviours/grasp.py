@@ -246,9 +246,14 @@ class GraspController:
         return num / den if den > 0 else float("nan")
 
     # --- the sequence --------------------------------------------------------------------
-    def grasp(self, p_obj_world, axis_world=None, object_height: float = 0.03, truth=None) -> GraspResult:
+    def grasp(self, p_obj_world, axis_world=None, object_height: float = 0.03, truth=None,
+              verify=None) -> GraspResult:
         """Fig. 3-12 from "move above" to "verify" for one object; the hand ends
-        closed and lifted 0.61 m. Every phase has a timeout."""
+        closed and lifted 0.61 m. Every phase has a timeout.
+
+        ``verify`` (optional callable -> bool, e.g. the eyes' check of
+        ``behaviours.grasp_eyes.FloorEyes.verify``) decides the lift when given;
+        else ``truth`` (the twin's), else the caller judges (``lifted`` True)."""
         res = GraspResult()
         p_obj = self.room.world_to_wam(np.asarray(p_obj_world, float))
         floor_z = -self.room.wam_base_height
@@ -299,7 +304,11 @@ class GraspController:
         if not phase("lift", self.settle(0.02, 1.5), t0):
             return res
         self.wait(0.3)
-        if truth is not None:
+        if verify is not None:
+            res.lifted = bool(verify())
+            if not res.lifted:
+                res.cause = "not grasped"
+        elif truth is not None:
             res.lifted = bool(truth()[2] > LIFTED_Z)
             if not res.lifted:
                 res.cause = "not grasped"
