@@ -252,9 +252,10 @@ def thrower_region(seeds=range(1000, 1060), margin: float = 0.06) -> SearchRegio
     return SearchRegion(rng(tilts, lim_t), rng(pans[0], lim_p), rng(pans[1], lim_p))
 
 
-def floor_region(x_range=(0.0, 1.0), y_range=(-0.8, 0.8), margin: float = 0.04) -> SearchRegion:
+def floor_region(x_range=(-0.75, 0.9), y_range=(-0.8, 0.8), margin: float = 0.04) -> SearchRegion:
     """Joint-space region (both eyes) covering the foam around the arm where a missed
-    ball comes to rest, world x-y ranges (choose: the arm's floor reach, ~1 m)."""
+    ball comes to rest, world x-y ranges (choose: the arm's floor reach, ~0.85 m, on
+    both sides of the base: misses that pass the hand come down behind it)."""
     room = DEFAULT.room
     z = DEFAULT.ball.radius
     tilts, pans = [], ([], [])
@@ -732,6 +733,7 @@ class CatchGame:
                 rec.events.append((t, f"eyes see the ball {d:.3f} m from the hand"))
                 if d <= P.verify_radius:
                     rec.verified_in_hand = True
+                    rec.floor_recovered = bool(ctx.get("picked"))
                     return "throw"
             rec.events.append((t, f"the eyes do not see the ball in the hand ({len(pts)} stereo samples)"))
             return "settle"
@@ -868,7 +870,7 @@ class CatchGame:
                 rec.events.append((t, f"grasp: the fingers closed on nothing ({np.round(q_fingers, 2).tolist()} rad; "
                                        f"ball at {np.round(tw.ball_position(), 3).tolist()}, truth)"))
                 return "settle"
-            rec.floor_recovered = True
+            ctx["picked"] = True
             return "to_zero"
 
         # the way home ------------------------------------------------------------------------------

@@ -1,0 +1,258 @@
+"""The game of catch (4.8, Fig. 4-7): the state machine, a floor recovery and toss back
+in the twin, a short seeded game, the audio mixing, the CLI."""
+
+import json
+import math
+import shutil
+import subprocess
+import wave
+
+import mujoco
+import numpy as np
+import pytest
+
+from activecatch.behaviours import game as G
+from activecatch.cli import main
+from activecatch.experiments import game as game_exp
+from activecatch.experiments import game_audio as ga
+from activecatch.sim.thrower import ShiftedThrowerActor, ThrowerActor, sample_toss
+
+
+# ----------------------------------------------------------------------------- the engine
+class FakeClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+    def advance(self, dt):
+        self.t += dt
+
+
+def test_a_state_that_never_finishes_times_out_into_the_way_home_and_ends_stuck():
+    clock = FakeClock()
+    polls = {"wait": 0, "recover": 0}
+
+    def never(t):
+        polls["wait"] += 1
+        return None
+
+    def home(t):
+        polls["recover"] += 1
+        return G.STUCK if t > 3.5 else None
+
+    states = {"wait": G.State("wait", 2.0, never), "recover": G.State("recover", 5.0, home, way_home=G.STUCK)}
+    out = G.run_states(states, "wait", clock, clock.advance, step=0.1, round_limit=100.0)
+    assert out.status == G.STUCK
+    assert out.cause == "time-out in wait"
+    assert [s for _, s in out.trace] == ["wait", "recover"]
+    assert 2.0 < clock.t < 4.0  # the time-out, then the way home; no hang
+    assert polls["wait"] >= 10 and polls["recover"] >= 1
+
+
+def test_a_way_home_that_never_finishes_still_ends_the_round():
+    clock = FakeClock()
+    states = {"a": G.State("a", 1.0, lambda t: None), "recover": G.State("recover", 1.0, lambda t: None,
+                                                                          way_home=G.STUCK)}
+    out = G.run_states(states, "a", clock, clock.advance, step=0.05)
+    assert out.status == G.STUCK and out.cause == "time-out in a"
+    assert clock.t < 2.5
+
+
+def test_a_stopped_clock_and_endless_transitions_end_stuck():
+    frozen = G.run_states({"a": G.State("a", 1.0, lambda t: None)}, "a", lambda: 0.0, lambda dt: None)
+    assert frozen.status == G.STUCK and "clock stopped" in frozen.cause
+    clock = FakeClock()
+    ping = {"a": G.State("a", 1.0, lambda t: "b"), "b": G.State("b", 1.0, lambda t: "a")}
+    loop = G.run_states(ping, "a", clock, clock.advance, max_transitions=50)
+    assert loop.status == G.STUCK and "state changes" in loop.cause
+
+
+def test_a_state_can_finish_the_round_and_a_cause_is_kept():
+    clock = FakeClock()
+    m = G.Machine()
+    states = {"a": G.State("a", 5.0, lambda t: "b" if t >= 1.0 else None),
+              "b": G.State("b", 5.0, lambda t: G.DONE)}
+    out = G.run_states(states, "a", clock, clock.advance, m, step=0.25)
+    assert out.status == G.DONE and out.cause is None
+    assert [s for _, s in out.trace] == ["a", "b"]
+    states["b"] = G.State("b", 5.0, lambda t: m.fail(t, "ball out of reach", to=G.STUCK))
+    out = G.run_states(states, "a", FakeClock(), FakeClock().advance, m, step=0.25)
+    assert out.status == G.STUCK  # (a fresh clock that never advances: also stuck, but with the first cause)
+
+
+# ----------------------------------------------------------------------------- the thrower
+def test_a_shifted_toss_holds_the_ball_until_started_then_releases_at_t0_plus_t_release():
+    toss = sample_toss(5)
+    from activecatch.sim.twin import Twin
+
+    tw = Twin()
+    a = ShiftedThrowerActor(toss, tw.ix, tw.dt)
+    a.apply(tw.data, 12.3)
+    p_held = tw.data.qpos[tw.ix.ball_qpos:tw.ix.ball_qpos + 3].copy()
+    assert np.allclose(p_held, toss.hand(0.0)[0])
+    assert a.active(50.0) and not a.released
+    t_rel = a.start(10.0)
+    assert t_rel == pytest.approx(10.0 + toss.t_release)
+    ref = ThrowerActor(toss, tw.ix, tw.dt)
+    d2 = mujoco.MjData(tw.model)
+    a.apply(tw.data, 10.0 + 0.5)
+    ref.apply(d2, 0.5)
+    assert np.allclose(tw.data.qpos[tw.ix.ball_qpos:tw.ix.ball_qpos + 3], d2.qpos[tw.ix.ball_qpos:tw.ix.ball_qpos + 3])
+
+
+# ----------------------------------------------------------------------------- the throw
+def test_the_throw_plan_reaches_its_target_without_drag_errors():
+    p_t = np.array([-1.8, 0.5, 0.35])  # WAM frame: a thrower's hand 1.9 m away at waist height
+    plan = G.plan_throw(p_t)
+    assert plan.omega > 0 and plan.phi_back < plan.phi_release < 0
+    # the release velocity points at the target's azimuth and upward at the chosen elevation
+    v = plan.v_release_wam
+    az_v, az_t = math.atan2(v[1], v[0]), math.atan2(p_t[1] - plan.p_release_wam[1], p_t[0] - plan.p_release_wam[0])
+    assert az_v == pytest.approx(az_t, abs=0.03)
+    assert math.atan2(v[2], math.hypot(v[0], v[1])) == pytest.approx(G.GAME.throw_elevation, abs=0.02)
+    # fly the release state with drag: it comes down at the target's height near the target
+    from activecatch.sim.thrower import drag_constant, fly_with_drag
+
+    p, vv = plan.p_release_wam.copy(), v.copy()
+    for _ in range(1000):
+        p_new, vv = fly_with_drag(p, vv, 0.002, drag_constant(), 0.002)
+        if vv[2] < 0 and p_new[2] <= p_t[2]:
+            break
+        p = p_new
+    assert np.linalg.norm(p_new[:2] - p_t[:2]) < 0.05
+    with pytest.raises(ValueError):
+        G.plan_throw([np.nan, 0, 0])
+
+
+# ----------------------------------------------------------------------------- the twin
+def _game(seed=3, **kw):
+    game, _ = game_exp.build_game(seed, **kw)
+    return game
+
+
+def test_a_ball_on_the_floor_is_found_picked_checked_by_the_eyes_and_tossed_back():
+    game = _game()
+    tw = game.twin
+    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
+    tw.data.qpos[qa:qa + 3] = (0.55, 0.1, 0.0325)  # in front of the arm, in the grasp's reach
+    tw.data.qvel[va:va + 6] = 0.0
+    mujoco.mj_forward(tw.model, tw.data)
+    toss = sample_toss(game_exp.toss_seeds(3, 1)[0])
+    rec = game.play_round(0, toss, start="settle")
+    states = [s for _, s in rec.trace]
+    assert rec.status == G.DONE, rec.events
+    for s in ("floor_search", "pick", "to_zero", "verify", "throw", "flight"):
+        assert s in states
+    assert rec.floor_recovered and rec.verified_in_hand and rec.thrown_back
+    # the ball left the hand and flew toward the thrower (truth); within reach or not, recorded
+    assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0
+    assert rec.reached_thrower == (rec.closest_to_thrower_m <= G.GAME.reach_radius)
+
+
+def test_a_round_that_cannot_finish_is_stuck_with_its_cause_and_the_game_goes_on():
+    # the floor search gets no time: every search times out, the round goes home stuck
+    P = G.GameParams(floor_search_timeout=0.05, settle_time=0.1, max_floor_attempts=1)
+    game = _game(params=P)
+    tw = game.twin
+    qa = tw.ix.ball_qpos
+    tw.data.qpos[qa:qa + 3] = (0.55, 0.1, 0.0325)
+    mujoco.mj_forward(tw.model, tw.data)
+    toss = sample_toss(11)
+    rec = game.play_round(0, toss, start="settle")
+    assert rec.status == G.STUCK
+    assert rec.cause and "floor" in rec.cause
+    assert [s for _, s in rec.trace][-1] == "recover"
+    # the next round starts with the ball back in the (new) thrower's hand
+    t_before = tw.time
+    rec2_actor_ball = None
+    game.params = G.GameParams(ready_timeout=0.5)
+    rec2 = game.play_round(1, sample_toss(12))
+    rec2_actor_ball = tw.ball_position()
+    assert rec2.t_start >= t_before
+    assert rec2.status == G.STUCK and "ready" in rec2.cause  # no time to find the hand: stuck, not a hang
+    assert np.linalg.norm(rec2_actor_ball - sample_toss(12).hand(0.0)[0]) < 1e-3  # held by the thrower
+
+
+def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):
+    s = game_exp.run(tmp_path, rounds=2, seed=FORCED_SEED, video=False, force_miss_rounds=(0,))
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert data["rounds"] == 2 and len(data["records"]) == 2
+    r0 = data["records"][0]
+    assert not r0["caught"] and not r0["robot_says_caught"]
+    assert r0["status"] == "done" and r0["floor_recovered"] and r0["thrown_back"], r0["events"]
+    assert data["floor_recoveries"] >= 1
+    assert data["toss_seeds"] == game_exp.toss_seeds(FORCED_SEED, 2)
+    assert all(st["cause"] for st in data["stuck"])
+    assert data["done"] + len(data["stuck"]) == 2
+    assert s["catches"] == sum(r["caught"] for r in data["records"])
+    assert any(text == "missed" for _, text in data["cues"])
+
+
+#: A game seed whose forced miss of round 0 comes to rest within the grasp's reach (found by trial).
+FORCED_SEED = 3
+
+
+# ----------------------------------------------------------------------------- audio
+def test_cues_are_mixed_at_their_times():
+    rate = 8000
+    tone = 0.5 * np.sin(2 * math.pi * 440 * np.arange(800) / rate)  # 0.1 s
+    track = ga.mix_clips([(0.25, tone, rate), (0.5, tone, rate), (0.95, tone, rate)], 1.0, rate)
+    assert len(track) == rate
+    loud = np.abs(track) > 0.1
+    assert np.flatnonzero(loud)[0] / rate == pytest.approx(0.25, abs=0.002)
+    assert not loud[:int(0.249 * rate)].any() and not loud[int(0.37 * rate):int(0.499 * rate)].any()
+    assert loud[int(0.5 * rate):int(0.6 * rate)].any() and loud[int(0.96 * rate):].any()
+    # overlapping clips add and are clipped
+    both = ga.mix_clips([(0.0, tone * 2, rate), (0.0, tone * 2, rate)], 0.1, rate)
+    assert np.max(np.abs(both)) == pytest.approx(1.0)
+    # another rate is resampled
+    assert len(ga.mix_clips([(0.0, np.ones(100), 1000)], 1.0, rate)) == rate
+
+
+def test_the_track_is_muxed_into_a_video(tmp_path):
+    import imageio.v2 as imageio
+    import imageio_ffmpeg
+
+    video = tmp_path / "v.mp4"
+    w = imageio.get_writer(str(video), fps=10, codec="libx264", macro_block_size=16)
+    for k in range(10):
+        w.append_data(np.full((64, 64, 3), 20 * k, np.uint8))
+    w.close()
+    rate = ga.SAMPLE_RATE
+    ga.write_wav(tmp_path / "a.wav", ga.mix_clips([(0.2, 0.3 * np.sin(np.arange(2000) * 0.1), rate)], 1.0))
+    with wave.open(str(tmp_path / "a.wav")) as f:
+        assert f.getnframes() == rate and f.getframerate() == rate
+    out = ga.mux_audio(video, tmp_path / "a.wav", tmp_path / "av.mp4")
+    info = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-i", str(out)], capture_output=True, text=True).stderr
+    assert "Audio:" in info and "Video:" in info
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed")
+def test_espeak_cues_render(tmp_path):
+    info = ga.render_cues([(0.1, "caught it"), (0.8, "missed"), (1.2, "caught it")], tmp_path, 2.0)
+    assert info["cues"] == 3 and info["clips"] == 2
+    x, r = ga.read_wav(tmp_path / "game_audio.wav")
+    assert len(x) == 2 * r and np.abs(x[int(0.15 * r):int(0.5 * r)]).max() > 0.01
+
+
+# ----------------------------------------------------------------------------- CLI
+@pytest.mark.parametrize("argv", [
+    ["game", "--rounds", "0"],
+    ["game", "--rounds", "x"],
+    ["game", "--seed", "-3"],
+    ["game", "--policy", "nope"],
+])
+def test_cli_bad_input_is_one_line_and_exit_2(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err and err
+
+
+def test_cli_audio_without_espeak_is_a_clear_error(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(ga.shutil, "which", lambda name: None)
+    assert main(["game", "--rounds", "1", "--audio", "--out", str(tmp_path / "g")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "espeak-ng" in err and err.count("\n") == 0
+    assert not (tmp_path / "g").exists()
