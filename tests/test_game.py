@@ -151,6 +151,20 @@ def test_a_ball_on_the_floor_is_found_picked_checked_by_the_eyes_and_tossed_back
     assert rec.reached_thrower == (rec.closest_to_thrower_m <= G.GAME.reach_radius)
 
 
+def test_the_same_setup_plays_the_same_round():
+    def one():
+        game = _game(seed=4)
+        tw = game.twin
+        qa = tw.ix.ball_qpos
+        tw.data.qpos[qa:qa + 3] = (0.45, -0.2, 0.0325)
+        mujoco.mj_forward(tw.model, tw.data)
+        rec = game.play_round(0, sample_toss(21), start="settle").to_json()
+        return json.dumps(rec, sort_keys=True, default=str), tw.ball_position()
+
+    (a, pa), (b, pb) = one(), one()
+    assert a == b and np.array_equal(pa, pb)
+
+
 def test_a_round_that_cannot_finish_is_stuck_with_its_cause_and_the_game_goes_on():
     # the floor search gets no time: every search times out, the round goes home stuck
     P = G.GameParams(floor_search_timeout=0.05, settle_time=0.1, max_floor_attempts=1)

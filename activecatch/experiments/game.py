@@ -111,9 +111,12 @@ def run(out_dir, rounds: int = 10, seed: int = 0, policy: str = "improved", audi
         twin.loop.add_block("video", recorder.fps, frame)
     records = []
     try:
-        for r, ts in enumerate(toss_seeds(seed, rounds)):
-            rec = game.play_round(r, sample_toss(ts))
-            records.append(rec.to_json())
+        with open(out / "rounds.jsonl", "w") as f:  # one line per round as it ends (a long game's progress)
+            for r, ts in enumerate(toss_seeds(seed, rounds)):
+                rec = game.play_round(r, sample_toss(ts))
+                records.append(rec.to_json())
+                f.write(json.dumps(records[-1], default=_json_default) + "\n")
+                f.flush()
     finally:
         if recorder is not None:
             recorder.close()
