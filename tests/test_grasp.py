@@ -137,7 +137,8 @@ def test_sort_run_writes_a_consistent_summary(tmp_path):
     assert s["attempts_total"] >= 1 and all(a["target"] is not None for a in s["attempt_log"])
     assert all(a["search"] in ("Found", "Obstructed") for a in s["attempt_log"])
     # every attempt either put its object in the bin it chose or counted one failure cause
-    ok = sum(1 for a in s["attempt_log"] if a["cause"] is None and a.get("truth_in_bin"))
+    final = {r["name"]: r["final_bin"] for r in s["records"]}
+    ok = sum(1 for a in s["attempt_log"] if a["cause"] is None and final[a["target"]] == a["bin"])
     assert sum(s["failures"].values()) == s["attempts_total"] - ok
     for r in s["records"]:
         if r["picked"]:

@@ -19,8 +19,8 @@ grasp succeeded, and "in the case of unsuccessful grasps, the FEGs re-search".
   per camera the blob nearest the image centre (within ``centre_px``): median
   centre, pixel count, and the square-pixel aspect and major axis
   (``geometry.orientation.square_pixel_shape``).
-* ``shape(look, q_feg)``: spherical or not (the largest square-pixel aspect of
-  the cameras that see it against ``spherical_aspect``) and the level major
+* ``shape(looks, cameras)``: spherical or not (the largest square-pixel
+  aspect of the ``cameras`` that see it against ``spherical_aspect``) and the level major
   axis in the world (``geometry.orientation.floor_axis``: each camera's plane
   through its image line, the axis lying on the floor).
 * ``verify(before)``: after the lift, the eyes (still on the object's floor
@@ -53,6 +53,9 @@ class EyeGraspParams:
 
     look_s: float = 0.15  # choose: ~9 fields at 60 Hz, a few board overruns allowed
     centre_px: float = 10.0  # choose: blob centre this near the image centre is the object the eyes are on
+    # choose: smaller blobs are not looked at (a sliver of an object peeking past the arm's
+    # shoulder); the smallest object at the farthest range images as >= 600 px
+    min_pixels: int = 60
     # choose: square-pixel aspect at or below which a blob is spherical; the twin's balls on
     # the floor key at 1.1-1.25 (their shadowed lower rim drops out), blocks at >= 1.45
     spherical_aspect: float = 1.33
@@ -74,7 +77,9 @@ class EyeGraspParams:
 
 #: The floor search's parameters for the objects (choose): servoing follows the acquired
 #: blob; the objects' centres lie 1.7-3.5 cm above the foam, inside z_tolerance.
-FLOOR_SEARCH = SearchParams(follow_nearest=True, overall_timeout_s=40.0)
+#: Centred tilts more than 0.012 rad apart (~15 px; the centring tolerance is 2 px, the joint
+#: errors of 3.2.4 ~0.003 rad) are two objects.
+FLOOR_SEARCH = SearchParams(follow_nearest=True, overall_timeout_s=40.0, tilt_tolerance=0.012)
 
 
 @dataclass
@@ -193,11 +198,14 @@ class FloorEyes:
         finally:
             loop.remove("eyes_point")
 
-    def look(self, duration: float | None = None, near_px=None, radius_px: float | None = None) -> list[CameraLook]:
-        """Per camera, the blob nearest the image centre (or ``near_px[k]`` = (col, row))
-        within ``radius_px`` (default ``centre_px``) over ``duration`` of fields."""
+    def look(self, duration: float | None = None, near_px=None, radius_px: float | None = None,
+             min_pixels: int | None = None) -> list[CameraLook]:
+        """Per camera, the blob of at least ``min_pixels`` (default ``params.min_pixels``)
+        nearest the image centre (or ``near_px[k]`` = (col, row)) within ``radius_px``
+        (default ``centre_px``) over ``duration`` of fields."""
         p = self.params
         radius = p.centre_px if radius_px is None else float(radius_px)
+        min_pixels = p.min_pixels if min_pixels is None else int(min_pixels)
         self.attach()
         self.link.receive(math.inf)
         t_end = self.twin.time + (p.look_s if duration is None else duration)
@@ -214,7 +222,8 @@ class FloorEyes:
                 if pk.camera != k:
                     continue
                 lk.fields += 1
-                bl = [b for b in pk.blobs if math.hypot(b.col - ref[0], b.row - ref[1]) <= radius]
+                bl = [b for b in pk.blobs if math.hypot(b.col - ref[0], b.row - ref[1]) <= radius
+                      and b.pixels >= min_pixels]
                 if bl:
                     b = min(bl, key=lambda b: math.hypot(b.col - ref[0], b.row - ref[1]))
                     a_sq, ang = square_pixel_shape(b.aspect, b.angle, cm)
@@ -229,12 +238,13 @@ class FloorEyes:
         return out
 
     def shape(self, looks: list[CameraLook], cameras=(1, 2)) -> dict:
-        """Spherical or not (aspect, 3.5) and the level major axis in the world (3.2.3),
-        from the ``cameras`` that see the object (after "Obstructed": the first camera only)."""
+        """Spherical or not (aspect, 3.5) and the level major axis in the world (3.2.3)
+        from those of the ``cameras`` that see the object."""
         p = self.params
         seen = [lk for lk in looks if lk.sees and lk.camera in cameras]
         if not seen:
             return dict(seen_by=[], aspect=None, spherical=None, axis_world=None, axis_reason="not seen")
+        # a sphere is round from every side: elongated in any view is not spherical
         aspect = max(lk.aspect_sq for lk in seen)
         spherical = bool(aspect <= p.spherical_aspect)
         est = floor_axis([(lk.camera, lk.angle_px, (lk.col, lk.row), lk.q[0], lk.q[1]) for lk in seen],
@@ -261,7 +271,7 @@ class FloorEyes:
         if np.max(np.abs(self.q_feg() - q_before)) > 0.01:
             self.point(q_before)
         near = [(lk.col, lk.row) if lk.sees else None for lk in before]
-        again = self.look(near_px=near)
+        again = self.look(near_px=near, min_pixels=1)
         still = False
         for b, a in zip(before, again):
             if b.sees and a.seen > 0 and a.pixels >= p.still_fraction * b.pixels \
@@ -271,5 +281,5 @@ class FloorEyes:
         p_hand = self.twin.config.room.wam_to_world(endpoint_pose(q_arm)[0])
         at_hand = None
         if self.aim_world(p_hand):
-            at_hand = any(lk.seen > 0 and lk.pixels >= p.hand_min_pixels for lk in self.look(radius_px=p.hand_px))
+            at_hand = any(lk.seen > 0 for lk in self.look(radius_px=p.hand_px, min_pixels=p.hand_min_pixels))
         return dict(still_on_floor=still, seen_at_hand=at_hand, floor_look=[lk.to_dict() for lk in again])

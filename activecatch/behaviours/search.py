@@ -139,6 +139,10 @@ class SearchParams:
     follow_nearest: bool = False
     # rad, around the direction of an ignored floor point (``ignore_points_feg``)
     ignore_point_radius: float = 0.02
+    # choose (None: off, as for one ball): both cameras on one object share the tilt plane
+    # through the baseline (3.2.2, theta1 = theta3); centred tilts further apart than this are
+    # two objects, which the mean tilt of eqs. 3.20-3.22 could still put at the floor's height
+    tilt_tolerance: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("pan_speed", "move_speed", "accel", "line_spacing", "min_range", "centre_tol_px",
@@ -522,6 +526,8 @@ class EyeSearch:
                 q = self._q_feg(self._centred_q(a), self._centred_q(b))
                 pt = triangulate(q)
                 ok = pt.valid and (self.mode == GENERAL or abs(pt.p[2] - self.floor_z) <= p.z_tolerance)
+                if p.tilt_tolerance is not None and abs(q[0] - q[2]) > p.tilt_tolerance:
+                    ok = False
                 if ok:
                     self._finish(FOUND, t, pt.p, q)
                     return

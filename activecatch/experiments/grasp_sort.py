@@ -30,7 +30,9 @@ What is measured by what (say so in reports):
   without the object), against ``objects.HEAVY_MASS``. Fully physical.
 * The grasp, the lift and the drop: contact physics (no welds). Whether the
   lift succeeded is decided by the eyes (``FloorEyes.verify``: the object is
-  gone from its floor spot and a blob is seen at the hand).
+  gone from its floor spot and a blob is seen at the hand) and, where the
+  fingers hide a held object from both eyes, by the weighing (a payload of at
+  least ``MIN_HELD_MASS``).
 * The verdicts in ``summary.json`` (picked, sorted, causes of failure, which
   object an attempt went for) are the twin's ground truth, used for judging
   only: nothing the robot decides reads it.
@@ -81,6 +83,9 @@ GRASP_Z_RANGE = (0.015, 0.04)
 SAME_PLACE = 0.06
 #: A found point farther than this outside the reach annulus is not grasped (m, choose).
 REACH_MARGIN = 0.10
+#: The fingers hide a small held object from the ceiling's view; then the weighing decides:
+#: a payload below this means an empty hand, kg (choose: half the lightest object, 30 g).
+MIN_HELD_MASS = 0.015
 #: After a failed attempt the hand opens this high above the floor, m (choose: anything the
 #: eyes did not see in the hand falls back onto the foam without bouncing far).
 RELEASE_Z = 0.12
@@ -91,6 +96,9 @@ VIDEO_FPS = 4.0
 
 
 def _streams(seed: int) -> dict[str, np.random.Generator | int]:
+    """Every draw from the seed: the objects, and the seed of the boards' jitter and the
+    fast path's lighting (``TwinVisionLink``). ("locate" fed the truth-plus-noise stand-in
+    this experiment had before the eyes; kept so the objects of a seed stay the same.)"""
     names = ("objects", "locate", "boards")
     kids = np.random.SeedSequence([int(seed), 3517]).spawn(len(names))
     return {"objects": np.random.default_rng(kids[0]), "boards": int(kids[2].generate_state(1)[0])}
@@ -192,7 +200,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
     attempts, targets, ignore_feg = [], [], []
     searches = dict(found=0, obstructed=0, rejected=0)
     cap = MAX_ATTEMPTS * len(objs) + 10
-    while len(attempts) < cap:
+    while len(attempts) < cap and sum(searches.values()) < 3 * cap:
         # the arm out of the eyes' way, then search the floor
         gc.joint_to(q_weigh, 1.5)
         gc.settle(0.05, 1.0)
@@ -210,14 +218,25 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
             ignore_feg.append(p_feg)
             continue
         searches["found" if sr.status == FOUND else "obstructed"] += 1
-        tgt = next((t for t in targets if not t["given_up"] and math.dist(t["p"], p_world[:2]) < SAME_PLACE), None)
+        tgt = next((t for t in targets if math.dist(t["p"], p_world[:2]) < SAME_PLACE), None)
+        if tgt is not None and tgt["given_up"]:
+            searches["rejected"] += 1
+            ignore_feg.append(p_feg)
+            continue
         if tgt is None:
             tgt = dict(p=p_world[:2].copy(), attempts=0, given_up=False)
             targets.append(tgt)
         tgt["p"] = p_world[:2].copy()
         tgt["attempts"] += 1
         looks = eyes.look()
-        shape = eyes.shape(looks, (1, 2) if sr.status == FOUND else (sr.first_camera,))
+        cams = (1, 2)
+        if sr.status != FOUND:
+            # "Obstructed": the second camera was aimed where the first one's line of sight
+            # meets the floor; if it sees the object there, its view is whole, while the first
+            # camera may have acquired an edge peeking past the arm (3.5); else the first only
+            b = 3 - sr.first_camera
+            cams = (b,) if looks[b - 1].sees else (sr.first_camera,)
+        shape = eyes.shape(looks, cams)
         eyes.detach()
         aim_name, aim_dist = truth_nearest(p_world)
         rec = dict(search=sr.status, p_world=p_world.tolist(), looks=[lk.to_dict() for lk in looks],
@@ -239,11 +258,14 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
             rec["truth_lifted"] = bool(aim_name is not None and ix.position(d, aim_name)[2] > 0.3)
             if ver["still_on_floor"]:
                 cause = "not grasped (eyes: still on the floor)"
-            elif ver["seen_at_hand"] is False:
-                cause = "not grasped (eyes: not at the hand)"
         if cause is None:
             rec_w = gc.weigh_motion(q_weigh)
             m_est = GraspController.mass_from(rec_w, baseline)
+            rec["mass_estimate_kg"] = m_est
+            if ver["seen_at_hand"] is False and m_est < MIN_HELD_MASS:
+                # gone from the floor, not seen at the hand and nothing weighed: not held
+                cause = "not grasped (eyes: not at the hand, weighing: empty)"
+        if cause is None:
             heavy = bool(m_est >= HEAVY_MASS)
             b = BIN_OF[(spherical, heavy)]
             if vid:
@@ -252,7 +274,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
             cause = res.cause
             rec.update(mass_estimate_kg=m_est, classified_heavy=heavy, bin=b)
             if aim_name is not None:
-                rec["truth_in_bin"] = _in_bin(ix.position(d, aim_name), bins[b])
+                rec["truth_in_bin_at_drop"] = _in_bin(ix.position(d, aim_name), bins[b])
         rec["cause"] = cause
         attempts.append(rec)
         if cause is not None:
@@ -279,8 +301,8 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         p = ix.position(d, o.name)
         right = BIN_OF[(o.spherical, o.heavy)]
         final = next((k for k, b in bins.items() if _in_bin(p, b)), None)
-        picked = any(a.get("truth_in_bin") for a in mine)
         last = next((a for a in reversed(mine) if a.get("bin")), None)
+        picked = last is not None and final == last["bin"]
         records.append(dict(
             name=o.name, kind=o.kind, mass_kg=o.mass, attempts=len(mine), picked=bool(picked),
             bin=None if last is None else last["bin"],
@@ -292,9 +314,12 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
             axis_error_deg=None if last is None or last["axis_world"] is None or o.spherical else
             math.degrees(math.acos(min(1.0, abs(float(np.dot(last["axis_world"][:2], o.axis_world()[:2])))))),
         ))
+    final_of = {r["name"]: r["final_bin"] for r in records}
     for a in attempts:
         c = a["cause"]
-        if c is None and a["target"] is not None and not a.get("truth_in_bin"):
+        if c is None and a["target"] is not None:
+            a["truth_final_bin"] = final_of[a["target"]]
+        if c is None and a["target"] is not None and a["truth_final_bin"] != a.get("bin"):
             c = "missed the bin or dropped (truth)"
         if c is None and a["target"] is None:
             c = "no object there (truth)"
@@ -311,7 +336,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         searches=searches,
         verify_agreed_with_truth=sum(
             1 for a in attempts if "truth_lifted" in a
-            and a["truth_lifted"] == (not a["still_on_floor"] and a["seen_at_hand"] is not False)),
+            and a["truth_lifted"] == (not (a["cause"] or "").startswith("not grasped"))),
         verify_checks=n_truth,
         shape_correct=sum(1 for r, o in zip(records, objs) if r["classified_spherical"] is not None
                           and r["classified_spherical"] == o.spherical),
@@ -326,7 +351,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         axis_source="level axis from both blobs' major-axis angles (3.2.3, orientation.floor_axis)",
         shape_source=f"blob aspect on square pixels <= {eye_params.spherical_aspect} (2.3, 3.5)",
         weight_source="dynamic weighing in the twin",
-        verify_source="eyes: gone from the floor spot and a blob at the hand (3.5)",
+        verify_source="eyes: gone from the floor spot, and a blob at the hand or a weighed payload (3.5)",
         records=records,
         attempt_log=attempts,
         truth=[o.to_dict() for o in objs],
