@@ -46,8 +46,9 @@
   </asset>
 
   <worldbody>
-    <!-- foam floor: soft contact (time constant 20 ms) -->
-    <geom name="floor" class="room" type="plane" size="4 4 0.1" material="foam" solref="0.02 1" friction="1.0 0.01 0.005" condim="6"/>
+    <!-- foam floor: soft contact (time constant 20 ms); rolling resistance of a ball sunk into the
+         foam, sqrt(z/d) with the 2 cm sinkage of a missed ball's landing (models/README.md) -->
+    <geom name="floor" class="room" type="plane" size="4 4 0.1" material="foam" solref="0.02 1" friction="1.0 0.01 0.018" condim="6"/>
     <geom name="wall_front" class="room" type="box" size="0.05 4 1.3" pos="4.0 0 1.3" material="wall"/>
     <geom name="wall_back" class="room" type="box" size="0.05 4 1.3" pos="-2.5 0 1.3" material="wall"/>
     <geom name="wall_left" class="room" type="box" size="4 0.05 1.3" pos="0.75 4 1.3" material="wall"/>
