@@ -245,7 +245,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         axis = None if spherical or shape["axis_world"] is None else np.array(shape["axis_world"])
         z = float(np.clip(p_world[2], *GRASP_Z_RANGE))
         if vid:
-            vid.caption = f"grasp {aim_name or '?'} ({'sphere' if spherical else 'elongated'})"
+            vid.caption = f"grasp ({'spherical' if spherical else 'elongated'}, aspect {shape['aspect'] or 0:.2f})"
         gc.joint_to(q_weigh, 1.5)  # out of the folded search pose, over the floor
         gc.settle(0.05, 1.0)
         res = gc.grasp(np.r_[p_world[:2], z], axis, z)
