@@ -12,9 +12,11 @@ Blocks (2.2):
   velocity scaled by alpha (4.5.2), is followed through the inverse kinematics
   by the arm controller; the forearm turns so the fingers close across the
   ball's path (4.6, B.2), the close command goes out ``close_lead`` before the
-  catch time, which is then frozen; the hand follows the ball's path for
-  0.05 s, then decelerates along it with force fields above the floor and
-  around the base (4.7). An uncatchable ball sends the arm home.
+  catch time, which is then frozen; for 0.05 s the hand takes the ball's
+  acceleration (from its own state, so the matched path and the hand's
+  velocity stay continuous when alpha < 1), then decelerates along its path
+  with force fields above the floor and around the base (4.7). An
+  uncatchable ball sends the arm home.
 
 With ``CatchPolicy.palm_swivel`` (not in the thesis; 4.1.1 and 6.2.4 say a
 palm would help) the arm's redundant degree of freedom, the elbow's swivel
@@ -44,7 +46,7 @@ from activecatch.estimation.trigger import TossTrigger
 from activecatch.geometry import stereo
 from activecatch.hw.interfaces import Arm, Hand
 from activecatch.kinematics import wam as wam_kin
-from activecatch.planning.catch_point import CatchPlan, CatchPointParams, CatchPointPlanner
+from activecatch.planning.catch_point import CatchPlan, CatchPointParams, CatchPointPlanner, WorkspaceLimits
 from activecatch.planning.paths import (
     ACCEL_LIMIT,
     CubicPath,
@@ -104,6 +106,8 @@ class CatchPolicy:
     # where the swivel's path leaves the joint limits: hold the last joints (False) or take
     # the minimum-norm solution and restart the swivel's path from it (True)
     swivel_min_norm_fallback: bool = False
+    # limit on the planned and commanded Cartesian acceleration, per axis (5.1: 15 m/s^2)
+    accel_limit: float = ACCEL_LIMIT
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -114,22 +118,24 @@ class CatchPolicy:
             raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
 
 
-#: The improved policy's waiting pose: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
+#: A waiting pose for ``palm_swivel``: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
 #: joint 3 at 2.4 rad, the forearm pointing up toward the incoming ball (hand_orientation.solve_with_swivel).
-IMPROVED_HOME_Q = (-0.5, 1.57, 2.4, 1.6)
+PALM_HOME_Q = (-0.5, 1.57, 2.4, 1.6)
 
 POLICIES: dict[str, CatchPolicy] = {
     # as written in the thesis
     "thesis": CatchPolicy("thesis"),
     # the thesis's snatching: a second-order filter to the catch point, no velocity matching (4.1.1, 5.1)
     "snatch": CatchPolicy("snatch", path="filter"),
-    # the team's best: latency-aware Kalman tracking, exact offsets, a drag-aware fit, two-ray triangulation
-    # (and the eyes re-acquire from each other; the catch point is planned from 4 fit points)
-    # and the elbow's swivel turns the palm toward the ball's relative motion (palm_swivel), from a home
-    # pose with the elbow swivelled 2.4 rad (forearm up, the home end point); seeds 1-120: 11/120 caught
-    # against 5/120 with minimum-norm inverse kinematics from the standard home pose
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", min_fit_points=4,
-                            palm_swivel=True, swivel_max_change=0.5, home_q=IMPROVED_HOME_Q),
+    # the team's best (measured on toss seeds 100-139 with real eyes, 2026-12-13: 25/40 against the
+    # thesis policy's 14/40): latency-aware Kalman tracking, exact focal-point offsets and two-ray
+    # triangulation, the drag-aware fit (catch-point error at the close command 15 mm median against
+    # 104 mm for the parabola), a catch point kept 0.45 m from the base axis (the thesis's 0.25 m
+    # cylinder lets it fold the elbow to its stop while braking) and the path held for the last
+    # 0.2 s (later re-plans ask for more than the arm can follow)
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
+                            final_path_hold=0.2,
+                            planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45))),
 }
 
 
@@ -313,17 +319,20 @@ class Catcher:
             return
         self._plan = plan
         if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
-            lim = pol.planner.limits
-            self._path = plan_cubic_path(t, self._p_d, self._v_d, plan.t_catch,
-                                         plan.p_catch + np.asarray(pol.catch_offset_wam), plan.v_catch, lim,
-                                         alpha_factor=pol.replan_alpha_factor,
-                                         accel_limit=ACCEL_LIMIT if pol.alpha_for_acceleration else None)
+            self._path = self._cubic_to(t, plan.t_catch, plan.p_catch, plan.v_catch)
             if pol.palm_swivel:
                 self._plan_swivel(t, plan)
         elif self._filter is None:
             self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
         if self.phase == "tracking":
             self._set_phase(t, "catching")
+
+    def _cubic_to(self, t: float, t2: float, p2, v2) -> CubicPath:
+        """The cubic of eqs. 4.6-4.11 from the desired state now to (p2, alpha v2) at t2 (4.5.2)."""
+        pol = self.policy
+        return plan_cubic_path(t, self._p_d, self._v_d, t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
+                               pol.planner.limits, alpha_factor=pol.replan_alpha_factor,
+                               accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None)
 
     def _relative_velocity(self, plan: CatchPlan) -> np.ndarray:
         """The ball's expected velocity relative to the hand at the catch, (1 - alpha) v_catch (4.5.2)."""
@@ -370,6 +379,18 @@ class Catcher:
         self._qd_d, self._qdd_d = np.asarray(qd, float), np.asarray(qdd, float)
         return np.asarray(q, float), self._qd_d, self._qdd_d
 
+    def _post_catch_path(self, t_catch: float) -> PostCatchPath:
+        """4.7 from the catch time: the hand takes the ball's acceleration for the matching time
+        ("the WAM achieves the same -9.81 m/s^2 acceleration as the object") from its own
+        desired state at the catch, then brakes. With alpha = 1 that is the ball's own path;
+        with alpha < 1 the desired velocity does not jump to the ball's, which no arm follows."""
+        if self._path is not None and self.policy.path == "cubic":
+            p, v, _ = self._path.sample(min(t_catch, self._path.t2))
+            p = p + v * max(0.0, t_catch - self._path.t2)
+        else:
+            p, v = self._p_d, self._v_d
+        return PostCatchPath(self._ball_path(), t_catch, self.policy.post_catch, hand_state=(p, v))
+
     def _initial_motion(self, t: float) -> None:
         """4.3: with little data, start toward the peak of the toss (gravity assumed)."""
         if self.fit.n_points < 2:
@@ -415,7 +436,7 @@ class Catcher:
                 self._set_phase(t, "closing")
             if self.phase == "closing" and plan is not None and t >= plan.t_catch:
                 self.log.p_catch, self.log.v_catch = plan.p_catch, plan.v_catch
-                self._post = PostCatchPath(self._ball_path(), plan.t_catch, pol.post_catch)
+                self._post = self._post_catch_path(plan.t_catch)
                 self._set_phase(t, "matching")
         elif self.phase == "matching" and t >= self.log.t_catch + pol.post_catch.match_duration:
             self._set_phase(t, "decelerating")
@@ -429,7 +450,6 @@ class Catcher:
         # the desired Cartesian state now
         if self.phase in ("matching", "decelerating") and self._post is not None:
             p_d, v_d, a_d = self._post.sample(t)
-            p_d = p_d + np.asarray(pol.catch_offset_wam)
         elif self.phase in ("catching", "closing") and pol.path == "filter" and self._filter is not None \
                 and self._plan is not None:
             hand_ball = float(np.linalg.norm(self._p_d - self.fit.predict(t)[0]))
@@ -441,7 +461,7 @@ class Catcher:
                 v_d, a_d = v_d * 0.0, a_d * 0.0
         else:
             p_d, v_d, a_d = self._p_d, np.zeros(3), np.zeros(3)
-        a_d = clamp_acceleration(a_d, ACCEL_LIMIT)
+        a_d = clamp_acceleration(a_d, pol.accel_limit)
         self._p_d, self._v_d, self._a_d = np.asarray(p_d, float), np.asarray(v_d, float), a_d
 
         q_d, qd_d, qdd_d = self._joint_desired(t)

@@ -56,4 +56,9 @@ class JointHold:
 #: 40-50 rad/s closed-loop bandwidth on the big joints.
 WAM_HOLD_GAINS = dict(kp=[400.0, 400.0, 100.0, 60.0], kd=[15.0, 15.0, 3.0, 2.0], ki=[800.0, 800.0, 200.0, 120.0])
 FEG_HOLD_GAINS = dict(kp=[2.0, 2.0], kd=[0.06, 0.05], ki=[4.0, 4.0])
-TALON_HOLD_GAINS = dict(kp=[8.0, 0.8, 0.8], kd=[0.15, 0.02, 0.02], ki=0.0)
+#: The fingers are geared down hard (2.1.3: "speed limited due to the large gear reduction"),
+#: so their servo is stiff: 5 N*m/rad, a 1 N push at the tip (0.09 m) moves a finger ~1 deg,
+#: damping ratio ~0.6 on the finger's reflected inertia (~4e-4 kg m^2). A softer finger
+#: (0.8 N*m/rad, 6 deg per newton) lets a ball crossing the hand at 2-3 m/s push the fingers
+#: apart before the squeeze builds (``benchmarks``/``experiments.hand_tolerance``).
+TALON_HOLD_GAINS = dict(kp=[8.0, 5.0, 5.0], kd=[0.15, 0.05, 0.05], ki=0.0)

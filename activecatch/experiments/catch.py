@@ -212,7 +212,10 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
 
     f1, f2 = _geom_ids(twin.model, "talon_finger1"), _geom_ids(twin.model, "talon_finger2")
     hand_geoms = _geom_ids(twin.model, "talon_") | _geom_ids(twin.model, "wam_link")
-    truth = {"t": [], "ball": [], "hand": []}
+    truth = {"t": [], "ball": [], "hand": [], "ball_in_hand": [], "fingers": []}
+    palm = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_BODY, "talon_palm")
+    finger_q = [twin.model.jnt_qposadr[mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_JOINT, n)]
+                for n in ("talon_finger1", "talon_finger2")]
     first_hand_contact = [None]
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
 
@@ -221,6 +224,10 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
             truth["t"].append(t)
             truth["ball"].append(twin.world_to_wam(twin.ball_position()))
             truth["hand"].append(twin.world_to_wam(twin.data.site_xpos[centre]))
+            # the ball's centre in the palm's frame, relative to the grasp centre (x: across the fingers)
+            R_world_palm = twin.data.xmat[palm].reshape(3, 3)
+            truth["ball_in_hand"].append(R_world_palm.T @ (twin.ball_position() - twin.data.site_xpos[centre]))
+            truth["fingers"].append(twin.data.qpos[finger_q].copy())
         if first_hand_contact[0] is None and t > toss.t_release and _ball_contacts(twin, hand_geoms):
             first_hand_contact[0] = t
 

@@ -145,7 +145,10 @@ def plan_cubic_path(
 
     With ``accel_limit`` (the 15 m/s^2 of 5.1) alpha is also reduced until the
     path's acceleration stays within the limit on every axis, so the arm is
-    asked for a path it can follow rather than one clipped on the way.
+    asked for a path it can follow rather than one clipped on the way; where
+    no alpha does (a late re-plan over a short time, when a smaller alpha asks
+    for harder braking, not less) the in-workspace alpha needing the least
+    acceleration is taken.
 
     alpha = 1, 0.9, 0.81, ... (times ``alpha_factor``); once below
     ``alpha_floor`` the last try is alpha = 0 (arrive at rest, pure snatch).
@@ -163,14 +166,23 @@ def plan_cubic_path(
     n = max(2, int(math.ceil(T / sample_dt)) + 1)
     ts = np.linspace(t1, t2, n)
     alpha = 1.0
+    least_accel: tuple[float, CubicPath] | None = None  # inside, but over the limit
     while True:
         path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
         inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
-        feasible = accel_limit is None or path.respects_acceleration_limit(accel_limit)
-        if (inside and feasible) or alpha == 0.0:
-            return CubicPath(
-                path.t1, path.t2, path.alpha, path.jerk, path.acc, path.vel, path.pos, inside
-            )
+        if inside and accel_limit is None:
+            return path
+        if inside:
+            peak = float(np.max(path.max_abs_acceleration()))
+            if peak <= accel_limit:
+                return path
+            if least_accel is None or peak < least_accel[0]:
+                least_accel = (peak, path)
+        if alpha == 0.0:
+            if least_accel is not None:
+                # no alpha keeps to the limit (a short, late re-plan): the one that asks least
+                return least_accel[1]
+            return CubicPath(path.t1, path.t2, path.alpha, path.jerk, path.acc, path.vel, path.pos, inside)
         alpha *= alpha_factor
         if alpha < alpha_floor:
             alpha = 0.0
@@ -307,19 +319,36 @@ class PostCatchPath:
     of matching (results are cached, so calls with increasing t are cheap).
     """
 
-    def __init__(self, ball_path: BallPath, t_catch: float, params: PostCatchParams | None = None):
+    def __init__(self, ball_path: BallPath, t_catch: float, params: PostCatchParams | None = None,
+                 hand_state=None):
+        """``hand_state``: the desired (p, v) of the hand at ``t_catch``. Given, matching
+        applies the ball's acceleration to it (the hand keeps its offset and velocity
+        difference from the ball, so a path that met the ball with alpha < 1 does not jump
+        to the ball's velocity); None: the hand is on the ball's path."""
         if not np.isfinite(t_catch):
             raise ValueError("t_catch must be finite")
         self.path = ball_path
         self.params = params if params is not None else PostCatchParams()
         self.t_catch = float(t_catch)
         self.t_match_end = self.t_catch + self.params.match_duration
-        p, v = ball_path.predict(self.t_match_end)
+        self._dp = np.zeros(3)
+        self._dv = np.zeros(3)
+        if hand_state is not None:
+            pb, vb = ball_path.predict(self.t_catch)
+            self._dp = _vec3(hand_state[0], "hand position") - _vec3(pb, "predicted position")
+            self._dv = _vec3(hand_state[1], "hand velocity") - _vec3(vb, "predicted velocity")
+        p, v = self._matched(self.t_match_end)
         self._p0 = _vec3(p, "predicted position")
         self._v0 = _vec3(v, "predicted velocity")
         self._k = 0  # integration steps done
         self._p = self._p0.copy()
         self._v = self._v0.copy()
+
+    def _matched(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        p, v = self.path.predict(t)
+        s = t - self.t_catch
+        return (_vec3(p, "predicted position") + self._dp + self._dv * s,
+                _vec3(v, "predicted velocity") + self._dv)
 
     def _ball_acceleration(self, t: float) -> np.ndarray:
         acc = getattr(self.path, "acceleration", None)
@@ -369,8 +398,8 @@ class PostCatchPath:
         if not np.isfinite(t):
             raise ValueError("t must be finite")
         if t <= self.t_match_end:
-            p, v = self.path.predict(t)
-            return _vec3(p, "predicted position"), _vec3(v, "predicted velocity"), self._ball_acceleration(t)
+            p, v = self._matched(t)
+            return p, v, self._ball_acceleration(t)
         h = self.params.dt
         k_target = int(math.floor((t - self.t_match_end) / h + 1e-9))
         if k_target < self._k:  # going back in time: restart the integration
