@@ -247,13 +247,20 @@ class GraspController:
 
     # --- the sequence --------------------------------------------------------------------
     def grasp(self, p_obj_world, axis_world=None, object_height: float = 0.03, truth=None,
-              verify=None) -> GraspResult:
+              verify=None, descend_tol: float = 0.02) -> GraspResult:
         """Fig. 3-12 from "move above" to "verify" for one object; the hand ends
         closed and lifted 0.61 m. Every phase has a timeout.
 
         ``verify`` (optional callable -> bool, e.g. the eyes' check of
         ``behaviours.grasp_eyes.FloorEyes.verify``) decides the lift when given;
-        else ``truth`` (the twin's), else the caller judges (``lifted`` True)."""
+        else ``truth`` (the twin's), else the caller judges (``lifted`` True).
+
+        ``descend_tol`` (m): the descent "completely down on the object" (3.5) has
+        arrived when the end point is this near the grasp point. Far out, the
+        forearm tilts (30-40 deg at 0.75-0.8 m) and the lower finger's tip meets the
+        foam before the end point is down: the hand stops 2-4 cm short at 0.74-0.8 m;
+        a ball's caller may allow that (the fingers still close round it from there;
+        ``behaviours.game.GameParams.ball_descend_tol``)."""
         res = GraspResult()
         p_obj = self.room.world_to_wam(np.asarray(p_obj_world, float))
         floor_z = -self.room.wam_base_height
@@ -290,7 +297,7 @@ class GraspController:
         # descend completely onto the object
         t0 = self.twin.time
         self.line_to(p_grasp, speed=0.15)
-        if not phase("descend", self.settle(0.02, 1.0), t0):  # down on the object: fingers may touch the foam
+        if not phase("descend", self.settle(descend_tol, 1.0), t0):  # down on the object: fingers may touch the foam
             return res
         # close while rising slowly: the tips slide along the foam under the object
         t0 = self.twin.time
