@@ -156,7 +156,7 @@ def test_the_same_setup_plays_the_same_round():
         game = _game(seed=4)
         tw = game.twin
         qa = tw.ix.ball_qpos
-        tw.data.qpos[qa:qa + 3] = (0.45, -0.2, 0.0325)
+        tw.data.qpos[qa:qa + 3] = (0.6, -0.1, 0.0325)
         mujoco.mj_forward(tw.model, tw.data)
         rec = game.play_round(0, sample_toss(21), start="settle").to_json()
         return json.dumps(rec, sort_keys=True, default=str), tw.ball_position()
@@ -189,6 +189,63 @@ def test_a_round_that_cannot_finish_is_stuck_with_its_cause_and_the_game_goes_on
     assert np.linalg.norm(rec2_actor_ball - sample_toss(12).hand(0.0)[0]) < 1e-3  # held by the thrower
 
 
+def test_the_eyes_sight_lines_and_the_away_pose():
+    eyes = G.eye_centres_world()
+    assert np.allclose(eyes[0], (-0.91, -0.41275, 2.13)) and np.allclose(eyes[1], (-0.91, 0.41275, 2.13))
+    # a ball in front of the base, right of the line to the eyes: leaning the arm to world -y or
+    # toward the thrower (+x) would cross a sight line; the pose chosen clears both by the margin
+    p = np.array([0.35, -0.15, 0.0325])
+    q = G.away_pose([p])
+    c = {tuple(a): G.sight_clearance(a, p) for a in G.AWAY_POSES}
+    assert G.sight_clearance(q, p) == pytest.approx(max(c.values()))
+    assert G.sight_clearance(q, p) >= G.GAME.away_clearance
+    assert min(c.values()) < G.GAME.away_clearance  # the choice matters
+    # the straight-up arm stands nearer the sight lines to the floor just in front of the base
+    p2 = np.array([0.45, 0.0, 0.0325])
+    assert G.sight_clearance(np.zeros(4), p2) < G.sight_clearance(G.away_pose([p2]), p2)
+
+
+def test_cause_kinds():
+    assert G.cause_kind("ball out of the arm's floor reach (1.12 m from the base, seen by the eyes)") == "out of reach"
+    assert G.cause_kind("ball out of the arm's reach on the floor (0.9 m from the base)") == "out of reach"
+    assert G.cause_kind("ball in (or against) a sorting bin (bin4, 0.77 m from the base)") == "in a bin"
+    assert G.cause_kind("ball not found on the floor (No Object: region scanned)") == "not found"
+    assert G.cause_kind("ball not picked up from the floor in 3 attempts") == "pick-up failed"
+    assert G.cause_kind("time-out in ready") == "time-out"
+    assert G.cause_kind("cannot throw: x") == "other" and G.cause_kind(None) is None
+    assert set(G.CAUSE_KINDS) >= {"out of reach", "in a bin", "not found", "pick-up failed"}
+
+
+def test_the_floor_reach_and_the_bins():
+    game = _game()
+    ok = {xy: game.floor_reach(np.array([*xy, 0.0325]))[0] for xy in [(0.55, 0.1), (0.78, 0.1), (1.0, 0.0), (0.1, 0.0)]}
+    assert ok == {(0.55, 0.1): True, (0.78, 0.1): True, (1.0, 0.0): False, (0.1, 0.0): False}
+    assert game.floor_reach(np.array([1.0, 0.0, 0.0325]))[1] == pytest.approx(1.0)
+    b = game.twin.model.body("bin1").pos
+    assert game.bin_at(np.array([b[0], b[1], 0.04])) == "bin1"
+    assert game.bin_at(np.array([b[0], b[1] + 0.14 + 0.02, 0.0325])) == "bin1"  # against its wall
+    assert game.bin_at(np.array([0.55, 0.1, 0.0325])) is None
+
+
+def test_a_ball_near_the_reach_limit_is_picked_up():
+    # 0.78 m out the forearm tilts ~35 deg and the lower finger meets the foam first: the descent
+    # stops short of the grasp point, and the fingers still close round the ball (3.5)
+    from activecatch.behaviours.grasp import GraspController
+    from activecatch.config import DEFAULT
+
+    game = _game()
+    tw = game.twin
+    qa = tw.ix.ball_qpos
+    tw.data.qpos[qa:qa + 3] = (0.78, 0.1, 0.0325)
+    mujoco.mj_forward(tw.model, tw.data)
+    game._arm_fn = game._hand_fn = None
+    gc = GraspController(tw, game.make_controller("pd"))
+    res = gc.grasp(np.array([0.78, 0.1, 0.0325]), None, DEFAULT.ball.radius, truth=tw.ball_position,
+                   descend_tol=G.GAME.ball_descend_tol)
+    assert res.cause is None and res.lifted, res.phases
+    assert tw.ball_position()[2] > 0.5
+
+
 def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):
     s = game_exp.run(tmp_path, rounds=2, seed=FORCED_SEED, video=False, force_miss_rounds=(0,))
     data = json.loads((tmp_path / "summary.json").read_text())
@@ -204,8 +261,26 @@ def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):
     assert any(text == "missed" for _, text in data["cues"])
 
 
-#: A game seed whose forced miss of round 0 comes to rest within the grasp's reach (found by trial).
-FORCED_SEED = 3
+#: A game seed whose forced miss of round 0 comes to rest within the grasp's reach (found by trial:
+#: with the foam's rolling resistance seeds 1 and 3 do; 0 and 4 rest at the pedestal's foot, 2 by a bin).
+FORCED_SEED = 1
+
+
+def test_a_forced_miss_at_the_pedestal_is_said_out_of_reach(tmp_path):
+    # game seed 0's forced miss comes to rest at the foot of the pedestal, where the arm cannot
+    # put its hand down: the round ends stuck with that cause (not "not found", no hang), and
+    # the eyes' floor point agrees with where the ball truly lies
+    s = game_exp.run(tmp_path, rounds=1, seed=0, video=False, force_miss_rounds=(0,))
+    r0 = s["records"][0]
+    p_rest = np.array(r0["ball_rest_world"][-1])
+    game = _game(seed=0)
+    ok, r_base = game.floor_reach(p_rest)
+    if ok and game.bin_at(p_rest) is None:  # the ball rests in reach: the round must recover it
+        assert r0["status"] == "done" and r0["floor_recovered"], r0["events"]
+    else:
+        assert r0["status"] == "stuck" and G.cause_kind(r0["cause"]) in ("out of reach", "in a bin"), r0["cause"]
+        assert s["stuck_by_kind"][G.cause_kind(r0["cause"])] == 1
+        assert "floor_search" in [st for _, st in r0["trace"]]
 
 
 # ----------------------------------------------------------------------------- audio

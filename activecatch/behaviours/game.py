@@ -27,13 +27,26 @@ state has a time-out and a way home:
     space, and the Talon opens so the ball leaves on a path to the thrower's
     hand (:func:`plan_throw`); the thrower catches what passes within
     ``reach_radius`` of its hand.
-``settle``, ``floor_search``, ``arm_away``, ``pick``
-    missed (or the ball was not in the hand): the ball comes to rest, the eyes
-    search the floor with the consistency checks of Fig. 3-10 (``EyeSearch``,
-    floor mode); if the view is obstructed or nothing is found the arm moves
-    out of the eyes' way and the search is run again; the ball found, the
-    grasp sequence of Fig. 3-12 picks it up (``GraspController.grasp``) and
-    the round goes on at ``to_zero`` (check with the eyes, toss back).
+``settle``, ``floor_search``, ``arm_away``, ``outer_search``, ``to_pick``, ``pick``
+    missed (or the ball was not in the hand): the ball comes to rest (on the
+    foam it stops near where it lands, ``models/README.md``), the eyes search
+    the floor over the arm's reach with the consistency checks of Fig. 3-10
+    (``EyeSearch``, floor mode); if the view is obstructed or nothing is found
+    the arm moves out of the eyes' way (4.8: "the WAM moves away and the Eyes
+    reexecute the search"; :func:`away_pose`: the pose that keeps the arm
+    farthest from both eyes' sight lines to where camera A saw the ball, or to
+    the floor over the reach) and the search is run again. "Obstructed" a second
+    time: the search's own answer, camera A's line of sight met with the floor
+    (3.4.1), is taken as the ball's place. Nothing in the reach region after
+    moving away: the floor beyond the reach is searched (``outer_search``) only
+    to tell a ball out of reach from one not found. A ball found outside the
+    arm's floor reach (:meth:`CatchGame.floor_reach`) or in a sorting bin (the
+    lab's layout, 3.5) ends the round stuck with that cause, said so
+    (:data:`CAUSE_KINDS`). Else the arm goes to a pose above the ball on the
+    branch with room to its joint limits (``to_pick``), the grasp sequence of
+    Fig. 3-12 picks it up (``GraspController.grasp``) and the round goes on at
+    ``to_zero`` (check with the eyes, toss back); a failed pick-up searches
+    again, ``max_floor_attempts`` in all.
 ``recover``
     the way home: the hand opens, the arm goes home, and the round ends
     ``stuck`` with its cause. The game goes on with the next round (the human
@@ -57,8 +70,8 @@ import numpy as np
 
 from activecatch.behaviours.catching import Calibration, Catcher, CatchPolicy
 from activecatch.behaviours.eyes import EyeSystem
-from activecatch.behaviours.grasp import GraspController, JointPath
-from activecatch.behaviours.search import FLOOR, FOUND, GENERAL, EyeSearch, SearchParams, SearchRegion
+from activecatch.behaviours.grasp import GRASP_DEPTH, GraspController, JointPath, tool_down_ik
+from activecatch.behaviours.search import FLOOR, FOUND, GENERAL, OBSTRUCTED, EyeSearch, SearchParams, SearchRegion
 from activecatch.config import DEFAULT, GRAVITY
 from activecatch.geometry import gimbal as gg
 from activecatch.geometry import stereo
@@ -66,6 +79,26 @@ from activecatch.kinematics import wam as wam_kin
 from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fly_with_drag
 
 STUCK, DONE = "stuck", "done"
+#: The kinds of a stuck round's cause (summary.json's ``stuck_by_kind``).
+CAUSE_KINDS = ("out of reach", "in a bin", "not found", "pick-up failed", "time-out", "other")
+
+
+def cause_kind(cause: str | None) -> str | None:
+    """The kind (``CAUSE_KINDS``) of a stuck round's cause string; None for no cause."""
+    if cause is None:
+        return None
+    c = cause.lower()
+    if "out of the arm's" in c:
+        return "out of reach"
+    if "sorting bin" in c:
+        return "in a bin"
+    if "not found" in c:
+        return "not found"
+    if "not picked up" in c:
+        return "pick-up failed"
+    if "time-out" in c or "round limit" in c:
+        return "time-out"
+    return "other"
 
 
 # ---------------------------------------------------------------------------- the engine
@@ -210,6 +243,25 @@ class GameParams:
     mover_controller: str = "pd"
     throw_controller: str = "pd"
     max_floor_attempts: int = 3
+    #: the grasp's descent onto a ball has arrived this near the grasp point (m, choose: far out the
+    #: tilted forearm's lower finger meets the foam and stops the hand up to ~4 cm short at 0.8 m;
+    #: the fingers still close round the ball from there, measured in the twin at 0.74-0.82 m)
+    ball_descend_tol: float = 0.05
+    #: a ball has no major axis (3.5). Within this distance of the base (m) the fingers close across
+    #: the forearm's lean (the axis given to the grasp: the horizontal direction from the base to the
+    #: ball), so that neither finger tip hangs lower than the other; farther out they close along it
+    #: (the grasp's default), which takes up the eyes' error along the lean, the larger there
+    #: (choose, measured in the twin with the eyes' errors: along the lean a finger tip pushes a
+    #: ball 0.29 m from the base away on the descent; across it, balls 0.55-0.8 m out are pushed
+    #: inward on the first tries)
+    ball_across_lean_within: float = 0.4
+    #: a floor point is within the arm's floor reach when ``tool_down_ik`` puts the end point within
+    #: this of the grasp point (m, choose: 1.6 cm at 0.82 m from the base, where the twin's grasp
+    #: still lifts the ball; 3.5 cm at 0.85 m)
+    floor_reach_error: float = 0.02
+    #: an away pose clears a sight line when every point of the straight arm is this far from it
+    #: (m, choose: the arm's ~6 cm radius plus the ball's radius plus a margin)
+    away_clearance: float = 0.15
     # the throw (plan_throw)
     throw_elevation: float = math.radians(40.0)  # release velocity above horizontal (choose)
     throw_backswing: float = 0.9  # rad the arm leans back further than the release angle (choose)
@@ -227,6 +279,56 @@ GAME = GameParams()
 #: The floor search's pose (WAM joints): folded back and down, out of the eyes' view (floor_map).
 ARM_AWAY_Q = np.array([0.0, -1.9, 0.0, 0.0])
 WAM_ZERO = np.zeros(4)
+#: Poses out of the eyes' way (4.8: "the WAM moves away"), the straight arm leant 1.9 rad from the
+#: vertical toward world +y, -y, -x (under the eyes) and +x (choose: the end point ~0.28 m above
+#: the foam, ~0.97 m out: below the eyes' sight lines to most of the floor around the base, clear
+#: of a ball on the floor). With joint 2 > 0 the arm leans toward world azimuth q1 (the WAM is
+#: yawed half a turn).
+AWAY_POSES = (np.array([math.pi / 2, 1.9, 0.0, 0.0]), np.array([-math.pi / 2, 1.9, 0.0, 0.0]),
+              ARM_AWAY_Q, np.array([0.0, 1.9, 0.0, 0.0]))
+
+
+def eye_centres_world(room=DEFAULT.room) -> list[np.ndarray]:
+    """Both cameras' centres of rotation in the world (3.2.2: +-D along the baseline)."""
+    return [room.p_world_feg + room.R_world_feg @ gg.rotation_center(k, room.half_baseline) for k in (1, 2)]
+
+
+def _segment_distance(p, a, b) -> float:
+    ab = b - a
+    s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + s * ab)))
+
+
+def sight_clearance(q_arm, p_world, room=DEFAULT.room, n: int = 12) -> float:
+    """Smallest distance (m) between the arm (joints ``q_arm``; its shoulder-to-end-point
+    line, ``n`` points from 0.15 m out: the shoulder itself does not move) and either eye's
+    sight line to the floor point ``p_world``."""
+    a = room.wam_to_world(np.zeros(3))
+    b = room.wam_to_world(wam_kin.endpoint(np.asarray(q_arm, float)))
+    s0 = min(0.15 / max(float(np.linalg.norm(b - a)), 1e-9), 1.0)
+    pts = [a + (b - a) * (s0 + (1.0 - s0) * k / (n - 1)) for k in range(n)]
+    return min(_segment_distance(x, c, np.asarray(p_world, float)) for c in eye_centres_world(room) for x in pts)
+
+
+def away_pose(points_world, params: "GameParams" = None, room=DEFAULT.room) -> np.ndarray:
+    """The pose of ``AWAY_POSES`` that leaves the most of ``points_world`` (floor points:
+    where camera A saw the ball, or a grid over the search region) in view of both eyes
+    (every sight line clear of the arm by ``away_clearance``); ties: the larger total
+    clearance (4.8: "if the object is obstructed, the WAM moves away")."""
+    P = params or GAME
+    pts = [np.asarray(p, float) for p in points_world]
+    best, best_key = AWAY_POSES[0], None
+    for q in AWAY_POSES:
+        c = [sight_clearance(q, p, room) for p in pts]
+        key = (sum(x >= P.away_clearance for x in c), sum(min(x, 1.0) for x in c))
+        if best_key is None or key > best_key:
+            best, best_key = q, key
+    return best.copy()
+
+
+#: World x-y ranges of the floor searched when the ball is not in the reach region (choose: the
+#: room's floor the eyes can turn to, +-45 deg pan, ~2.5 m out in front and to the sides).
+OUTER_FLOOR = ((-1.4, 2.6), (-2.0, 2.0))
 
 
 def thrower_region(seeds=range(1000, 1060), margin: float = 0.06) -> SearchRegion:
@@ -254,8 +356,10 @@ def thrower_region(seeds=range(1000, 1060), margin: float = 0.06) -> SearchRegio
 
 def floor_region(x_range=(-0.75, 0.9), y_range=(-0.8, 0.8), margin: float = 0.04) -> SearchRegion:
     """Joint-space region (both eyes) covering the foam around the arm where a missed
-    ball comes to rest, world x-y ranges (choose: the arm's floor reach, ~0.85 m, on
-    both sides of the base: misses that pass the hand come down behind it)."""
+    ball comes to rest, world x-y ranges (choose: the arm's floor reach, ~0.83 m, on
+    both sides of the base: misses that pass the hand come down behind it). The
+    region beyond the reach (``OUTER_FLOOR``) is searched only to tell a ball out of
+    reach from one not found."""
     room = DEFAULT.room
     z = DEFAULT.ball.radius
     tilts, pans = [], ([], [])
@@ -490,6 +594,10 @@ class CatchGame:
         self.talon.open()
         self.thrower_region = thrower_region()
         self.floor_region = floor_region()
+        self.outer_region = floor_region(*OUTER_FLOOR)
+        #: floor points over the reach (the away pose's test when the eyes saw nothing)
+        self.reach_grid = [np.array([r * math.cos(a), r * math.sin(a), DEFAULT.ball.radius])
+                           for r in (0.3, 0.55, 0.8) for a in np.linspace(-math.pi, math.pi, 12, endpoint=False)]
         self._arm_fn: Callable | None = None
         self._hand_fn: Callable | None = self.talon.update
         self._eyes_fn: Callable | None = None
@@ -578,6 +686,62 @@ class CatchGame:
 
     def feg_to_world(self, p_feg) -> np.ndarray:
         return DEFAULT.room.wam_to_world(self.cal.R @ np.asarray(p_feg, float) + self.cal.t)
+
+    def bin_at(self, p_world, margin: float = DEFAULT.ball.radius) -> str | None:
+        """The sorting bin (3.5; the lab's layout, ``models/scene.xml``) whose footprint, grown
+        by ``margin``, holds the floor point ``p_world``: the hand cannot get down past its
+        walls (the grasp is made for the open foam). None when on the open foam."""
+        import mujoco
+
+        m = self.twin.model
+        p = np.asarray(p_world, float)
+        for k in range(1, 5):
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"bin{k}")
+            if b < 0:
+                continue
+            c = m.body_pos[b]
+            half = 0.14  # the bins' half width (scene.xml)
+            if abs(p[0] - c[0]) <= half + margin and abs(p[1] - c[1]) <= half + margin:
+                return f"bin{k}"
+        return None
+
+    def floor_reach(self, p_world, radius: float = DEFAULT.ball.radius) -> tuple[bool, float]:
+        """Whether the grasp of Fig. 3-12 can put the hand down on a ball at ``p_world``
+        (the floor reach: ``tool_down_ik`` as ``GraspController.grasp`` solves it, within
+        ``floor_reach_error``), and its horizontal distance from the base (m)."""
+        p = self.twin.world_to_wam(np.asarray(p_world, float))
+        floor_z = -DEFAULT.room.wam_base_height
+        p_grasp = np.array([p[0], p[1], floor_z + max(radius - GRASP_DEPTH, 0.012)])
+        q_above, e_above, _ = tool_down_ik(p_grasp + [0.0, 0.0, 0.2], self._q_desired_now(self.twin.time))
+        _, e_down, _ = tool_down_ik(p_grasp, q_above)
+        return bool(max(e_above, e_down) <= self.params.floor_reach_error), float(math.hypot(p[0], p[1]))
+
+    def pre_grasp_pose(self, p_world, radius: float = DEFAULT.ball.radius) -> np.ndarray | None:
+        """Joints 0.2 m above the ball (the grasp's "move above", Fig. 3-12) on the arm's
+        branch with the most room to its joint limits (choose: solved from several starts,
+        the game's home pose, the grasp's own facing start, the straight-up zero and the
+        present pose; kept within 1 mm, scored by the smallest distance of the above and the
+        down pose to a joint limit). ``tool_down_ik`` from the straight-up zero pose behind
+        the base finds joint 3 on its limit, where the descent and the lift jerk the ball
+        away; the grasp then starts from the chosen pose. None when none is within 1 mm."""
+        p = self.twin.world_to_wam(np.asarray(p_world, float))
+        floor_z = -DEFAULT.room.wam_base_height
+        p_grasp = np.array([p[0], p[1], floor_z + max(radius - GRASP_DEPTH, 0.012)])
+        lo, hi = np.array(DEFAULT.wam.lower), np.array(DEFAULT.wam.upper)
+        az = math.atan2(p[1], p[0]) + math.pi
+        az = (az + math.pi) % (2 * math.pi) - math.pi
+        starts = [self.q_home, np.array([np.clip(az, lo[0], hi[0]), 1.0, 0.0, 1.4]), WAM_ZERO,
+                  self.twin.arm.read().q]
+        best, best_margin = None, -math.inf
+        for q0 in starts:
+            q_a, e_a, _ = tool_down_ik(p_grasp + [0.0, 0.0, 0.2], q0)
+            if e_a > 1e-3:
+                continue
+            q_d, _, _ = tool_down_ik(p_grasp, q_a)
+            margin = float(min(np.min(q_a - lo), np.min(hi - q_a), np.min(q_d - lo), np.min(hi - q_d)))
+            if margin > best_margin + 1e-6:
+                best, best_margin = q_a, margin
+        return best
 
     def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
         s = _PreparedSearch(self, region, mode)
@@ -808,29 +972,77 @@ class CatchGame:
             rec.ball_rest_world.append(tw.ball_position().round(4).tolist())  # truth, for the record
             ctx["search"] = self._search(self.floor_region, FLOOR)
 
+        def found_on_floor(t, res, where):
+            """A floor point from the eyes: pick it up, or say it is out of the arm's reach."""
+            ctx["p_floor_world"] = self.feg_to_world(res.p_feg)
+            err = float(np.linalg.norm(ctx["p_floor_world"][:2] - tw.ball_position()[:2]))
+            rec.events.append((t, f"floor search error (truth) {err:.3f} m"))
+            ok, r_base = self.floor_reach(ctx["p_floor_world"])
+            bin_name = self.bin_at(ctx["p_floor_world"])
+            if ok and bin_name is not None:
+                return m.fail(t, f"ball in (or against) a sorting bin ({bin_name}, {r_base:.2f} m from the base): "
+                                 f"the hand cannot get down past its walls")
+            if not ok:
+                return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base, "
+                                 f"seen by the eyes {where})")
+            self.cue(t, "found it")
+            return "to_pick"
+
         def floor_poll(t):
             s = ctx["search"]
             if not s.done:
                 return None
             res = s.result
             rec.events.append((t, f"floor search: {res.status} {res.reason}".strip()))
-            if res.status == FOUND:
-                ctx["p_floor_world"] = self.feg_to_world(res.p_feg)
-                err = float(np.linalg.norm(ctx["p_floor_world"][:2] - tw.ball_position()[:2]))
-                rec.events.append((t, f"floor search error (truth) {err:.3f} m"))
-                self.cue(t, "found it")
-                return "pick"
+            # "Obstructed" again after the arm moved away: the search's own answer (3.4.1), camera
+            # A's line of sight met with the floor, is where the ball is
+            if res.status == FOUND or (res.status == OBSTRUCTED and res.p_feg is not None and ctx["moved_away"]):
+                if res.status == OBSTRUCTED:
+                    rec.events.append((t, "floor search: taking camera A's line of sight on the floor (3.4.1)"))
+                return found_on_floor(t, res, "in the reach region")
             if not ctx["moved_away"]:
+                # move the arm out of the sight lines: to where camera A saw the ball, else over the reach
+                pts = [self.feg_to_world(res.p_feg)] if res.p_feg is not None else self.reach_grid
+                ctx["q_away"] = away_pose(pts, P)
                 return "arm_away"
-            return m.fail(t, f"ball not found on the floor ({res.status}: {res.reason})")
+            return "outer_search"  # nothing in the reach region: is it beyond?
 
         def away_enter(t):
             st("arm_away")
             ctx["moved_away"] = True
-            self.move_arm(ARM_AWAY_Q, 2.0)
+            self.move_arm(ctx.get("q_away", ARM_AWAY_Q), 2.0)
+
+        def outer_enter(t):
+            st("outer_search")
+            ctx["search"] = self._search(self.outer_region, FLOOR)
+
+        def outer_poll(t):
+            s = ctx["search"]
+            if not s.done:
+                return None
+            res = s.result
+            rec.events.append((t, f"floor search beyond the reach: {res.status} {res.reason}".strip()))
+            if res.p_feg is not None and res.status in (FOUND, OBSTRUCTED):
+                return found_on_floor(t, res, "beyond the reach region")
+            return m.fail(t, f"ball not found on the floor ({res.status}: {res.reason})")
 
         def away_poll(t):
             return "floor_search" if self.arm_arrived(t, 0.05) else None
+
+        def to_pick_enter(t):
+            st("to_pick")
+            q = self.pre_grasp_pose(ctx["p_floor_world"])
+            ctx["q_pre"] = q
+            if q is not None:
+                self.talon.open()
+                self.move_arm(q, 2.0)
+
+        def to_pick_poll(t):
+            if ctx["q_pre"] is None:
+                p = tw.world_to_wam(ctx["p_floor_world"])
+                return m.fail(t, f"ball out of the arm's floor reach ({math.hypot(p[0], p[1]):.2f} m from the base: "
+                                 f"no pose above it)")
+            return "pick" if self.arm_arrived(t, 0.03) else None
 
         def pick_enter(t):
             st("pick")
@@ -838,7 +1050,11 @@ class CatchGame:
             self._set_eyes(None)
             gc = GraspController(tw, self.make_controller("pd"))
             try:
-                res = gc.grasp(ctx["p_floor_world"], None, DEFAULT.ball.radius)
+                p_b = np.asarray(ctx["p_floor_world"], float)
+                axis = None
+                if 1e-6 < math.hypot(p_b[0], p_b[1]) < P.ball_across_lean_within:
+                    axis = np.array([p_b[0], p_b[1], 0.0]) / math.hypot(p_b[0], p_b[1])  # the base is at world x = y = 0
+                res = gc.grasp(p_b, axis, DEFAULT.ball.radius, descend_tol=P.ball_descend_tol)
             except ValueError as err:
                 res = None
                 ctx["grasp_error"] = str(err)
@@ -898,6 +1114,8 @@ class CatchGame:
             "settle": State("settle", P.settle_time + 4.0, settle_poll, settle_enter),
             "floor_search": State("floor_search", P.floor_search_timeout, floor_poll, floor_enter),
             "arm_away": State("arm_away", P.arm_away_timeout, away_poll, away_enter),
+            "outer_search": State("outer_search", P.floor_search_timeout, outer_poll, outer_enter),
+            "to_pick": State("to_pick", P.arm_away_timeout, to_pick_poll, to_pick_enter, way_home="pick"),
             "pick": State("pick", P.pick_timeout, pick_poll, pick_enter),
             "recover": State("recover", P.recover_timeout, recover_poll, recover_enter, way_home=STUCK),
         }

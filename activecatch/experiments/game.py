@@ -7,7 +7,9 @@ stack's 13-point calibration, as ``experiments.catch`` does) and plays
 from ``sim.thrower.sample_toss`` with a seed drawn from the game's seed, so
 a round can be replayed (``activecatch catch --seed TOSS_SEED`` shows the
 same toss). Writes ``summary.json`` (``rounds``, ``catches``,
-``floor_recoveries``, ``throws_back_reached``, ``stuck``: [{round, cause}],
+``floor_recoveries``, ``throws_back_reached``, ``stuck``: [{round, cause, kind}],
+``stuck_by_kind`` (``behaviours.game.CAUSE_KINDS``: a ball out of the arm's floor reach
+or in a sorting bin is said so, apart from one not found or not picked up),
 and one record per round) and, unless ``video=False``, ``game.mp4`` from
 the overview camera; with ``audio=True`` the spoken cues of 4.8 (espeak-ng)
 are mixed at their game times into ``game_audio.wav`` and muxed into the
@@ -29,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from activecatch.behaviours.catching import policy as get_policy
-from activecatch.behaviours.game import DONE, GAME, CatchGame, GameParams
+from activecatch.behaviours.game import CAUSE_KINDS, DONE, GAME, CatchGame, GameParams, cause_kind
 from activecatch.sim.thrower import sample_toss
 
 #: Constant mixed into the game's seed (like the other experiments' streams).
@@ -130,7 +132,10 @@ def run(out_dir, rounds: int = 10, seed: int = 0, policy: str = "improved", audi
         "floor_recoveries": sum(bool(r["floor_recovered"]) and bool(r["thrown_back"]) for r in records),
         "throws_back": sum(bool(r["thrown_back"]) for r in records),
         "throws_back_reached": sum(bool(r["reached_thrower"]) for r in records),
-        "stuck": [{"round": r["round"], "cause": r["cause"]} for r in records if r["status"] != DONE],
+        "stuck": [{"round": r["round"], "cause": r["cause"], "kind": cause_kind(r["cause"])}
+                  for r in records if r["status"] != DONE],
+        "stuck_by_kind": {k: sum(cause_kind(r["cause"]) == k for r in records if r["status"] != DONE)
+                          for k in CAUSE_KINDS},
         "forced_misses": sorted(forced),
         "reach_radius_m": params.reach_radius,
         "sim_seconds": float(twin.time),
