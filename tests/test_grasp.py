@@ -112,6 +112,10 @@ def test_weighing_separates_light_and_heavy():
         assert res.lifted
         est[mass] = gc.mass_from(gc.weigh_motion(q_w), base)
     assert est[0.28] > 3 * est[0.04]
+    # the sort's classification (3.5): light below HEAVY_MASS, heavy at or above it
+    from activecatch.sim.objects import HEAVY_MASS
+
+    assert est[0.04] < HEAVY_MASS <= est[0.28]
     for m, e in est.items():
         assert e == pytest.approx(m, rel=0.3)
 

@@ -306,7 +306,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         records.append(dict(
             name=o.name, kind=o.kind, mass_kg=o.mass, attempts=len(mine), picked=bool(picked),
             bin=None if last is None else last["bin"],
-            final_bin=final, true_bin=right, sorted_correctly=final == right,
+            final_p_world=p.tolist(), final_bin=final, true_bin=right, sorted_correctly=final == right,
             classified_spherical=None if last is None else last["spherical"],
             classified_heavy=None if last is None else last["classified_heavy"],
             aspect=None if last is None else last["aspect"],
