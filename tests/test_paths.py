@@ -143,6 +143,31 @@ def test_acceleration_limit_reported_and_clamped():
         clamp_acceleration([1, 2, 3], limit=0.0)
 
 
+def test_late_replan_takes_the_alpha_needing_least_acceleration():
+    # 40 ms before the catch, the arm already moving at 2 m/s toward the point: no alpha
+    # keeps to 15 m/s^2, and alpha = 0 (stop dead at the catch point) asks the most.
+    t1, t2 = 0.0, 0.04
+    p1, v1 = [0.45, 0.2, 0.05], [-2.0, 0.0, -1.0]
+    p2, v2 = [0.37, 0.2, 0.01], [-3.5, 0.0, -2.0]
+    peaks = {a: float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration()))
+             for a in (0.0, 0.5, 1.0)}
+    assert min(peaks.values()) > ACCEL_LIMIT and peaks[0.0] == max(peaks.values())
+    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accel_limit=ACCEL_LIMIT)
+    assert path.within_workspace and path.alpha > 0.0
+    # the least of the tried alphas (1, 0.9, 0.81, ..., then 0)
+    tried, a = [], 1.0
+    while a >= 0.1:
+        tried.append(a)
+        a *= 0.9
+    tried.append(0.0)
+    best = min(float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration())) for a in tried)
+    assert float(np.max(path.max_abs_acceleration())) == pytest.approx(best)
+    # where an alpha does keep to the limit the largest such alpha is still the answer
+    easy = plan_cubic_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM,
+                           accel_limit=ACCEL_LIMIT)
+    assert easy.alpha == 1.0
+
+
 # ----------------------------------------------------- second-order filter ---
 
 
@@ -232,6 +257,29 @@ def test_matching_coincides_with_ball_for_50_ms_then_rests_on_a_line():
     a1 = post.sample(t_c + 0.2)
     post.sample(t_c + 0.9)
     np.testing.assert_allclose(post.sample(t_c + 0.2)[0], a1[0])
+
+
+def test_matching_from_the_hands_own_state_keeps_its_velocity():
+    # 4.7 after a cubic that met the ball with alpha = 0.6: the hand takes the ball's
+    # acceleration from its own state, its velocity does not jump to the ball's.
+    path = ball_path_from_constants(C_BALL, 0.0)
+    t_c = 0.55
+    p_b, v_b = path.predict(t_c)
+    p_h, v_h = p_b + np.array([0.004, -0.002, 0.0]), 0.6 * v_b
+    fields_off = PostCatchParams(floor_field_height=-10.0, radial_field_radius=0.0)
+    post = PostCatchPath(path, t_c, fields_off, hand_state=(p_h, v_h))
+    p, v, a = post.sample(t_c)
+    np.testing.assert_allclose(p, p_h)
+    np.testing.assert_allclose(v, v_h)
+    for t in np.linspace(t_c, t_c + 0.05, 6):
+        p, v, a = post.sample(t)
+        np.testing.assert_allclose(a, C_BALL[:, 0])
+        np.testing.assert_allclose(v, v_h + C_BALL[:, 0] * (t - t_c), atol=1e-9)
+    # on the ball's own state it is the ball's path, as without a hand state
+    same = PostCatchPath(path, t_c, fields_off, hand_state=(p_b, v_b))
+    plain = PostCatchPath(path, t_c, fields_off)
+    for t in (t_c, t_c + 0.03, t_c + 0.2, t_c + 0.6):
+        np.testing.assert_allclose(same.sample(t)[0], plain.sample(t)[0], atol=1e-12)
 
 
 def test_floor_field_pushes_up_and_keeps_hand_above_floor():

@@ -322,10 +322,14 @@ class Catcher:
             self._path = self._cubic_to(t, plan.t_catch, plan.p_catch, plan.v_catch)
             if pol.palm_swivel:
                 self._plan_swivel(t, plan)
-        elif self._filter is None:
+        elif pol.path == "filter" and self._filter is None:
             self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
         if self.phase == "tracking":
             self._set_phase(t, "catching")
+
+    def _planned(self, t: float):
+        """The cubic's desired (p, v, a) at t (held at its end)."""
+        return self._path.sample(min(t, self._path.t2))
 
     def _cubic_to(self, t: float, t2: float, p2, v2) -> CubicPath:
         """The cubic of eqs. 4.6-4.11 from the desired state now to (p2, alpha v2) at t2 (4.5.2)."""
@@ -385,7 +389,7 @@ class Catcher:
         desired state at the catch, then brakes. With alpha = 1 that is the ball's own path;
         with alpha < 1 the desired velocity does not jump to the ball's, which no arm follows."""
         if self._path is not None and self.policy.path == "cubic":
-            p, v, _ = self._path.sample(min(t_catch, self._path.t2))
+            p, v, _ = self._planned(t_catch)
             p = p + v * max(0.0, t_catch - self._path.t2)
         else:
             p, v = self._p_d, self._v_d
@@ -455,8 +459,7 @@ class Catcher:
             hand_ball = float(np.linalg.norm(self._p_d - self.fit.predict(t)[0]))
             p_d, v_d, a_d = self._filter.update(t, self._plan.p_catch, self._plan.v_catch, hand_ball)
         elif self._path is not None:
-            tt = min(t, self._path.t2)
-            p_d, v_d, a_d = self._path.sample(tt)
+            p_d, v_d, a_d = self._planned(t)
             if t > self._path.t2:
                 v_d, a_d = v_d * 0.0, a_d * 0.0
         else:

@@ -16,6 +16,7 @@ EXPERIMENTS: dict[str, tuple[str, str, bool]] = {
     "delay": ("delay", "measure the vision latency by a phase shift (3.4.3)", False),
     "tracking-limit": ("tracking_limit", "fastest ball the eyes keep in view at 1 m (3.4.3)", False),
     "grasp-sort": ("grasp_sort", "find floor objects with the eyes, pick them up and sort them into 4 bins (3.5, Fig. 3-12)", True),
+    "hand-tolerance": ("hand_tolerance", "the hand's position and timing tolerance with a perfect prediction (5.3.1)", False),
     "snatch-vs-catch": ("snatch_vs_catch", "snatching against catching on the same seeded tosses (5.1, 5.2)", False),
 }
 

@@ -1,0 +1,137 @@
+"""The hand's tolerance: how far off the catch point and the close time may be (5.3.1).
+
+The thesis: "in the best case, the hand can afford approximately 1/2 inch
+position error and less than 0.005 seconds timing error and still succeed in
+grasping the object" (12.7 mm, 5 ms; at the ~3 m/s of an average toss the ball
+covers 1/2 in in 5 ms).
+
+Here the hand's tolerance comes out of the physics. Prediction is taken out of
+the question: the catcher is given the ball's true flight (``simulate_catch(...,
+oracle=True)``), and then deliberately misses by a known amount:
+
+* position: the hand aims ``offset`` away from the predicted catch point along
+  one WAM axis (``CatchPolicy.catch_offset_wam``; the offset stays on through
+  4.7's matching), for each axis and each offset in ``POSITION_OFFSETS_MM``;
+* timing: the close command goes out ``dt`` later than the policy's own lead
+  (``close_lead - dt``), for each ``dt`` in ``TIME_OFFSETS_MS``.
+
+Each setting is run on the same ``tosses`` toss seeds (``campaign.toss_seed``)
+as the zero-offset baseline. The tolerance of one axis (or of the timing) is
+the largest offset, on both sides, out to which the success rate stays at or
+above half the baseline's. The result says how forgiving the twin's hand and
+arm are; the thesis's figure is a best case of the real hand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from activecatch.experiments.campaign import run_tosses, toss_seed
+
+POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
+TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
+AXES = ("x", "y", "z")
+THESIS_POSITION_MM = 12.7  # 5.3.1
+THESIS_TIME_MS = 5.0  # 5.3.1
+
+
+def setting_name(kind: str, value: float) -> str:
+    """'base', 'x+10' (mm along WAM x), 'dt-5' (ms)."""
+    if kind == "base":
+        return "base"
+    return f"{kind}{value:+g}"
+
+
+def _policy_for(setting: str, base_policy: str):
+    from activecatch.behaviours.catching import policy as get_policy
+
+    pol = get_policy(base_policy)
+    if setting == "base":
+        return pol
+    kind = "dt" if setting.startswith("dt") else setting[0]
+    value = float(setting[len(kind):])
+    if kind == "dt":
+        return dataclasses.replace(pol, close_lead=pol.close_lead - value / 1000.0)
+    offset = [0.0, 0.0, 0.0]
+    offset[AXES.index(kind)] = value / 1000.0
+    return dataclasses.replace(pol, catch_offset_wam=tuple(offset))
+
+
+def tolerance_worker(seed: int, spec: str) -> dict:
+    """One oracle catch of ``spec`` = '<base policy>|<setting>'."""
+    from activecatch.experiments.catch import simulate_catch
+
+    base_policy, setting = spec.split("|")
+    rec = simulate_catch(seed, base_policy, record=False, oracle=True, policy_obj=_policy_for(setting, base_policy))
+    return {"seed": seed, "setting": setting, "caught": rec.caught, "failure_mode": rec.mode,
+            "sim_seconds": rec.sim_seconds}
+
+
+def tolerance_from_rates(rates: dict[float, float], base_rate: float) -> float:
+    """The largest |offset| out to which, on both sides, the rate stays >= base_rate / 2
+    (0 when even the smallest offset on one side falls below)."""
+    if base_rate <= 0.0:
+        return 0.0
+    bound = float("inf")
+    for sign in (1, -1):
+        reach = 0.0
+        for off in sorted((o for o in rates if o * sign > 0), key=abs):
+            if rates[off] < 0.5 * base_rate:
+                break
+            reach = abs(off)
+        bound = min(bound, reach)
+    return bound
+
+
+def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", workers: int = 2,
+        progress: bool = True) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = [toss_seed(seed, i) for i in range(tosses)]
+    settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
+        + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
+    rates: dict[str, float] = {}
+    for s in settings:
+        res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
+                         progress=progress, desc=s)
+        rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
+    base = rates["base"]
+    tol_mm = {a: tolerance_from_rates({v: rates[setting_name(a, v)] for v in POSITION_OFFSETS_MM}, base)
+              for a in AXES}
+    tol_ms = tolerance_from_rates({v: rates[setting_name("dt", v)] for v in TIME_OFFSETS_MS}, base)
+    summary = {
+        "policy": policy, "tosses": tosses, "seed": seed, "oracle": True,
+        "base_success_rate": base, "success_rate": rates,
+        "position_tolerance_mm": tol_mm, "timing_tolerance_ms": tol_ms,
+        "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    _plot(rates, out / "hand_tolerance.png")
+    return summary
+
+
+def _plot(rates: dict[str, float], path: Path) -> None:
+    fig = Figure(figsize=(9, 3.6))
+    ax1, ax2 = fig.subplots(1, 2)
+    for a in AXES:
+        xs = sorted(list(POSITION_OFFSETS_MM) + [0])
+        ax1.plot(xs, [rates["base"] if v == 0 else rates[setting_name(a, v)] for v in xs], "o-", label=f"WAM {a}")
+    ax1.axvspan(-THESIS_POSITION_MM, THESIS_POSITION_MM, color="0.9", label="thesis 1/2 in")
+    ax1.set_xlabel("catch point offset (mm)")
+    ax1.set_ylabel("caught (fraction)")
+    ax1.legend(fontsize=8)
+    xs = sorted(list(TIME_OFFSETS_MS) + [0])
+    ax2.plot(xs, [rates["base"] if v == 0 else rates[setting_name("dt", v)] for v in xs], "o-", color="k")
+    ax2.axvspan(-THESIS_TIME_MS, THESIS_TIME_MS, color="0.9", label="thesis 5 ms")
+    ax2.set_xlabel("close command late by (ms)")
+    ax2.legend(fontsize=8)
+    for ax in (ax1, ax2):
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+    fig.suptitle("The hand's tolerance with a perfect prediction (5.3.1)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)

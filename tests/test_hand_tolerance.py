@@ -1,0 +1,36 @@
+"""The hand-tolerance experiment (5.3.1): settings, the tolerance rule, and the physics."""
+
+from __future__ import annotations
+
+import pytest
+
+from activecatch.behaviours.catching import POLICIES
+from activecatch.experiments import hand_tolerance as ht
+
+
+def test_settings_shift_the_aim_or_the_close_command():
+    base = POLICIES["improved"]
+    assert ht._policy_for("base", "improved") == base
+    pol = ht._policy_for(ht.setting_name("y", -10), "improved")
+    assert pol.catch_offset_wam == pytest.approx((0.0, -0.010, 0.0))
+    late = ht._policy_for(ht.setting_name("dt", 5), "improved")
+    assert late.close_lead == pytest.approx(base.close_lead - 0.005)  # closes 5 ms later
+    assert late.catch_offset_wam == base.catch_offset_wam
+
+
+def test_tolerance_is_the_offset_both_sides_keep_half_the_base_rate():
+    rates = {-20: 0.2, -10: 0.6, -5: 0.9, 5: 0.8, 10: 0.5, 20: 0.45}
+    assert ht.tolerance_from_rates(rates, 1.0) == 10  # -20 falls below 0.5, +20 too
+    assert ht.tolerance_from_rates(rates, 0.8) == 10
+    assert ht.tolerance_from_rates({-5: 0.1, 5: 1.0}, 1.0) == 0  # one side fails at once
+    assert ht.tolerance_from_rates({-5: 1.0, 5: 1.0}, 0.0) == 0
+    # a dip further out ends the reach even if a larger offset recovers
+    assert ht.tolerance_from_rates({-5: 1, -10: 0.1, -20: 1, 5: 1, 10: 1, 20: 1}, 1.0) == 5
+
+
+def test_the_physics_decides_a_perfectly_aimed_catch_and_a_4_cm_miss():
+    # toss 0 of campaign seed 0, the true flight given to the catcher
+    seed = 3757552657
+    assert ht.tolerance_worker(seed, "improved|base")["caught"]
+    miss = ht.tolerance_worker(seed, "improved|" + ht.setting_name("y", 40))
+    assert not miss["caught"] and miss["failure_mode"] in ("hit the hand", "passed through the fingers")
