@@ -192,6 +192,7 @@ class DragFit:
         self._b = np.zeros(7)
         self._delta = np.zeros(7)
         self.relinearizations = 0
+        self._ahead: list[tuple[tuple, tuple]] = []  # the estimate's flight at t_last + i*step
 
     @property
     def n_points(self) -> int:
@@ -314,8 +315,20 @@ class DragFit:
         return d
 
     # ----------------------------------------------------------------- update
+    def _flight_ahead(self, i: int) -> tuple[tuple, tuple]:
+        """The estimate's (p, v) at t_last + i * step, integrated once per estimate and kept:
+        the catch planner and the eyes ask for hundreds of future times per fit."""
+        nodes = self._ahead
+        if not nodes:
+            nodes.append(self._state_last())
+        k, h, g = self.k, self.step, self.gravity
+        while len(nodes) <= i:
+            nodes.append(_rk4_ball(*nodes[-1], h, h, k, g))
+        return nodes[i]
+
     def update(self, t: float, p_wam: np.ndarray) -> None:
         """Add a ball position ``p_wam`` (m, WAM frame) seen at time ``t`` (s)."""
+        self._ahead = []
         t, p = check_sample(t, p_wam, self._t_last)
         self.parabolic.update(t, p)
         if self._t0 is None:
@@ -373,15 +386,23 @@ class DragFit:
         k = self.k
         order = np.argsort(flat, kind="stable")
         t_last = self._t_last
-        # forward from the last sample in increasing time, backward in decreasing time
-        for idx in (order[flat[order] >= t_last], order[flat[order] < t_last][::-1]):
-            p, v, t_now = p_last, v_last, t_last
-            for i in idx:
-                ti = float(flat[i])
-                if ti != t_now:
-                    p, v = _rk4_ball(p, v, ti - t_now, self.step, k, self.gravity)
-                    t_now = ti
-                P[i], V[i] = p, v
+        # ahead of the last sample: from the kept flight's node at or before t (one RK4 step
+        # of less than ``step`` to t); before it, backward in decreasing time
+        h = self.step
+        for i in order[flat[order] >= t_last]:
+            dt = float(flat[i]) - t_last
+            n = int(dt / h)
+            p, v = self._flight_ahead(n)
+            rest = dt - n * h
+            if rest > 0.0:
+                p, v = _rk4_ball(p, v, rest, h, k, self.gravity)
+            P[i], V[i] = p, v
+        p, v, t_now = p_last, v_last, t_last
+        for i in order[flat[order] < t_last][::-1]:
+            ti = float(flat[i])
+            p, v = _rk4_ball(p, v, ti - t_now, h, k, self.gravity)
+            t_now = ti
+            P[i], V[i] = p, v
         if t_arr.ndim == 0:
             return P[0], V[0]
         return P, V

@@ -56,12 +56,15 @@ def calibration_points_wam(n: int = 13) -> np.ndarray:
 
 
 def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
-                      centroid_noise_px: float = 0.5, wam_noise: float = 0.003) -> tuple[Calibration, dict]:
+                      centroid_noise_px: float = 0.5, wam_noise: float = 0.003,
+                      triangulation: str = "closed_form") -> tuple[Calibration, dict]:
     """The thesis's cross calibration as the stack would have measured it (3.3.2):
     the eyes, with their joint errors, centre the ball held at 13 WAM points
     (aim through the real, offset cameras plus centroid noise), triangulate
-    with eqs. 3.20-3.22, and fit eqs. 3.29-3.31 against the WAM's own
-    positions (resolver noise). Geometric: no physics is stepped."""
+    with eqs. 3.20-3.22 (or, ``triangulation="rays"``, with the two rays through
+    the known focal-point offsets, as the catcher will), and fit eqs. 3.29-3.31
+    against the WAM's own positions (resolver noise). Geometric: no physics is
+    stepped."""
     room, cam = twin.config.room, twin.config.camera
     p_wam = calibration_points_wam()
     feg_meas, wam_meas = [], []
@@ -73,7 +76,10 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
             continue
         noise = rng.normal(0.0, centroid_noise_px, 4) * np.array([1 / cam.fy, 1 / cam.fx, 1 / cam.fy, 1 / cam.fx])
         q_rep = errors.reported_from_true(q_true.q + noise)
-        r = stereo.triangulate(q_rep, room.half_baseline)
+        if triangulation == "rays":
+            r = stereo.triangulate_general(q_rep, room.half_baseline, offsets)
+        else:
+            r = stereo.triangulate(q_rep, room.half_baseline)
         if r.valid:
             feg_meas.append(r.p)
             wam_meas.append(p + rng.normal(0.0, wam_noise, 3))
@@ -188,7 +194,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     twin.reset(q_home, TALON_OPEN)
     errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
     gimbals = apply_feg_errors(twin, errors)
-    cal, cal_info = stack_calibration(twin, errors, streams["calibration"])
+    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation)
 
     # the eyes start on the ball in the thrower's hand (the game's search finds it there, 4.8)
     q_true = stereo.aim_general(twin.world_to_feg(twin.ball_position()), twin.config.room.half_baseline,
