@@ -267,9 +267,12 @@ class GameParams:
     throw_backswing: float = 0.9  # rad the arm leans back further than the release angle (choose)
     throw_follow: float = 0.6  # rad past the cruise to stop in (choose)
     throw_cruise: float = 0.12  # s at constant speed either side of the release (choose)
-    #: the fingers start opening this long before the planned release (choose: the fingers
-    #: open at ~4 rad/s and free the ball ~0.4 rad open, measured in the twin)
-    open_lead: float = 0.10
+    #: the fingers start opening this long before the planned release (choose, measured in the
+    #: twin: on their stiff geared servo (control.hold.TALON_HOLD_GAINS, 5 N m/rad) the fingers
+    #: free the ball soon after the open command; with 0.10 s, tuned for the softer 0.8 N m/rad
+    #: servo, the throws came down 0.6-0.8 m long; with 0.05 s six sample throws pass
+    #: 0.27-0.34 m from the thrower's hand)
+    open_lead: float = 0.05
     #: the release speed the plan asks for, times this (choose: the arm's PD lag and the
     #: fingers' drag on the leaving ball, measured in the twin)
     throw_speed_gain: float = 1.0
@@ -705,25 +708,12 @@ class CatchGame:
                 return f"bin{k}"
         return None
 
-    def floor_reach(self, p_world, radius: float = DEFAULT.ball.radius) -> tuple[bool, float]:
-        """Whether the grasp of Fig. 3-12 can put the hand down on a ball at ``p_world``
-        (the floor reach: ``tool_down_ik`` as ``GraspController.grasp`` solves it, within
-        ``floor_reach_error``), and its horizontal distance from the base (m)."""
-        p = self.twin.world_to_wam(np.asarray(p_world, float))
-        floor_z = -DEFAULT.room.wam_base_height
-        p_grasp = np.array([p[0], p[1], floor_z + max(radius - GRASP_DEPTH, 0.012)])
-        q_above, e_above, _ = tool_down_ik(p_grasp + [0.0, 0.0, 0.2], self._q_desired_now(self.twin.time))
-        _, e_down, _ = tool_down_ik(p_grasp, q_above)
-        return bool(max(e_above, e_down) <= self.params.floor_reach_error), float(math.hypot(p[0], p[1]))
-
-    def pre_grasp_pose(self, p_world, radius: float = DEFAULT.ball.radius) -> np.ndarray | None:
-        """Joints 0.2 m above the ball (the grasp's "move above", Fig. 3-12) on the arm's
-        branch with the most room to its joint limits (choose: solved from several starts,
-        the game's home pose, the grasp's own facing start, the straight-up zero and the
-        present pose; kept within 1 mm, scored by the smallest distance of the above and the
-        down pose to a joint limit). ``tool_down_ik`` from the straight-up zero pose behind
-        the base finds joint 3 on its limit, where the descent and the lift jerk the ball
-        away; the grasp then starts from the chosen pose. None when none is within 1 mm."""
+    def _above_poses(self, p_world, radius: float = DEFAULT.ball.radius) -> list[tuple[np.ndarray, float, float]]:
+        """Poses 0.2 m above the ball (the grasp's "move above", Fig. 3-12), solved by
+        ``tool_down_ik`` as ``GraspController.grasp`` solves them, from several starts
+        (choose: the game's home pose, the grasp's own facing start, the straight-up zero
+        and the present pose): [(q_above, position error m, room to the joint limits rad)],
+        the error the larger of the above and the down (grasp point) pose's."""
         p = self.twin.world_to_wam(np.asarray(p_world, float))
         floor_z = -DEFAULT.room.wam_base_height
         p_grasp = np.array([p[0], p[1], floor_z + max(radius - GRASP_DEPTH, 0.012)])
@@ -732,16 +722,31 @@ class CatchGame:
         az = (az + math.pi) % (2 * math.pi) - math.pi
         starts = [self.q_home, np.array([np.clip(az, lo[0], hi[0]), 1.0, 0.0, 1.4]), WAM_ZERO,
                   self.twin.arm.read().q]
-        best, best_margin = None, -math.inf
+        out = []
         for q0 in starts:
             q_a, e_a, _ = tool_down_ik(p_grasp + [0.0, 0.0, 0.2], q0)
-            if e_a > 1e-3:
-                continue
-            q_d, _, _ = tool_down_ik(p_grasp, q_a)
+            q_d, e_d, _ = tool_down_ik(p_grasp, q_a)
             margin = float(min(np.min(q_a - lo), np.min(hi - q_a), np.min(q_d - lo), np.min(hi - q_d)))
-            if margin > best_margin + 1e-6:
-                best, best_margin = q_a, margin
-        return best
+            out.append((q_a, float(max(e_a, e_d)), margin))
+        return out
+
+    def floor_reach(self, p_world, radius: float = DEFAULT.ball.radius) -> tuple[bool, float]:
+        """Whether the grasp of Fig. 3-12 can put the hand down on a ball at ``p_world``
+        (the floor reach: a pose above it and one down on it within ``floor_reach_error``,
+        :meth:`_above_poses`), and its horizontal distance from the base (m). The reach is
+        an annulus, ~0.25-0.83 m from the base (the hand cannot get down at the pedestal's
+        foot), less a notch straight behind the base, toward the eyes (joint 1's +-2.6 rad)."""
+        p = self.twin.world_to_wam(np.asarray(p_world, float))
+        err = min(e for _, e, _ in self._above_poses(p_world, radius))
+        return bool(err <= self.params.floor_reach_error), float(math.hypot(p[0], p[1]))
+
+    def pre_grasp_pose(self, p_world, radius: float = DEFAULT.ball.radius) -> np.ndarray | None:
+        """Of :meth:`_above_poses` within ``floor_reach_error``, the one with the most room
+        to the joint limits (choose: from the straight-up zero pose behind the base
+        ``tool_down_ik`` finds joint 3 on its limit, where the descent and the lift jerk the
+        ball away); the grasp then starts from it. None when none is within reach."""
+        ok = [(q, m) for q, e, m in self._above_poses(p_world, radius) if e <= self.params.floor_reach_error]
+        return None if not ok else max(ok, key=lambda x: x[1])[0].copy()
 
     def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
         s = _PreparedSearch(self, region, mode)
@@ -983,7 +988,8 @@ class CatchGame:
                 return m.fail(t, f"ball in (or against) a sorting bin ({bin_name}, {r_base:.2f} m from the base): "
                                  f"the hand cannot get down past its walls")
             if not ok:
-                return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base, "
+                near = ": too near the pedestal for the hand to get down" if r_base < 0.3 else ""
+                return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base{near}; "
                                  f"seen by the eyes {where})")
             self.cue(t, "found it")
             return "to_pick"
