@@ -261,8 +261,8 @@ def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):
     assert any(text == "missed" for _, text in data["cues"])
 
 
-#: A game seed whose forced miss of round 0 comes to rest within the grasp's reach (found by trial:
-#: with the foam's rolling resistance seeds 1 and 3 do; 0 and 4 rest at the pedestal's foot, 2 by a bin).
+#: A game seed whose forced miss of round 0 comes to rest within the grasp's reach (found by trial;
+#: the forced misses of seeds 0 and 4 rest at the pedestal's foot, out of reach: the next test).
 FORCED_SEED = 1
 
 
