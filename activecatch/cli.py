@@ -189,7 +189,14 @@ def _game(args) -> int:
                        video=not args.no_video)
     print(json.dumps({k: summary[k] for k in (
         "rounds", "catches", "floor_recoveries", "throws_back_reached", "stuck", "sim_seconds")}, indent=2))
-    print(f"wrote {args.out}/summary.json" + ("" if args.no_video else f" and {args.out}/game.mp4"))
+    wrote = [f"{args.out}/summary.json"]
+    if not args.no_video:
+        wrote.append(f"{args.out}/game.mp4")
+    if summary.get("audio") and summary["audio"].get("video"):
+        wrote.append(f"{args.out}/{summary['audio']['video']} (with the spoken cues)")
+    elif summary.get("audio"):
+        wrote.append(f"{args.out}/{summary['audio']['track']}")
+    print("wrote " + ", ".join(wrote))
     return 0
 
 
