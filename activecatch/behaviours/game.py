@@ -341,20 +341,7 @@ def thrower_region(seeds=range(1000, 1060), margin: float = 0.06) -> SearchRegio
     from activecatch.sim.thrower import sample_toss
 
     room = DEFAULT.room
-    tilts, pans = [], ([], [])
-    for s in seeds:
-        p_feg = room.world_to_feg(sample_toss(int(s)).hand(0.0)[0])
-        for k in (1, 2):
-            c = gg.rotation_center(k, room.half_baseline)
-            tl, pn = gg.angles_of_direction(p_feg - c)
-            tilts.append(tl)
-            pans[k - 1].append(pn)
-    lim_t, lim_p = DEFAULT.feg.tilt_range - 1e-3, DEFAULT.feg.pan_range - 1e-3
-
-    def rng(v, lim):
-        return (max(-lim, min(v) - margin), min(lim, max(v) + margin))
-
-    return SearchRegion(rng(tilts, lim_t), rng(pans[0], lim_p), rng(pans[1], lim_p))
+    return region_seeing([room.world_to_feg(sample_toss(int(s)).hand(0.0)[0]) for s in seeds], margin)
 
 
 def floor_region(x_range=(-0.75, 0.9), y_range=(-0.8, 0.8), margin: float = 0.04) -> SearchRegion:
@@ -365,14 +352,20 @@ def floor_region(x_range=(-0.75, 0.9), y_range=(-0.8, 0.8), margin: float = 0.04
     reach from one not found."""
     room = DEFAULT.room
     z = DEFAULT.ball.radius
+    pts = [room.world_to_feg(np.array([x, y, z])) for x in np.linspace(*x_range, 5) for y in np.linspace(*y_range, 5)]
+    return region_seeing(pts, margin)
+
+
+def region_seeing(points_feg, margin: float) -> SearchRegion:
+    """The joint-space box of both eyes (tilt shared, a pan each) that points them at every one of
+    ``points_feg`` (FEG frame), widened by ``margin`` rad and kept inside the gimbals' ranges."""
+    room = DEFAULT.room
     tilts, pans = [], ([], [])
-    for x in np.linspace(*x_range, 5):
-        for y in np.linspace(*y_range, 5):
-            p_feg = room.world_to_feg(np.array([x, y, z]))
-            for k in (1, 2):
-                tl, pn = gg.angles_of_direction(p_feg - gg.rotation_center(k, room.half_baseline))
-                tilts.append(tl)
-                pans[k - 1].append(pn)
+    for p_feg in points_feg:
+        for k in (1, 2):
+            tl, pn = gg.angles_of_direction(p_feg - gg.rotation_center(k, room.half_baseline))
+            tilts.append(tl)
+            pans[k - 1].append(pn)
     lim_t, lim_p = DEFAULT.feg.tilt_range - 1e-3, DEFAULT.feg.pan_range - 1e-3
 
     def rng(v, lim):
