@@ -132,9 +132,10 @@ POLICIES: dict[str, CatchPolicy] = {
     # triangulation, the drag-aware fit (catch-point error at the close command 15 mm median against
     # 104 mm for the parabola), a catch point kept 0.45 m from the base axis (the thesis's 0.25 m
     # cylinder lets it fold the elbow to its stop while braking) and the path held for the last
-    # 0.2 s (later re-plans ask for more than the arm can follow)
+    # 0.2 s (later re-plans ask for more than the arm can follow), and the arm's adaptation at its
+    # nominal gains rather than 4.1.2's fivefold (133/200 against 124/200 on seeds 100-139, 200-259, 300-399)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
-                            final_path_hold=0.2,
+                            final_path_hold=0.2, catch_adaptation_gain=1.0,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45))),
 }
 
