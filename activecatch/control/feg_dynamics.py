@@ -76,6 +76,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from activecatch.checks import finite_vector
+
 #: Number of parameters: 7 dynamic + 4 friction (3.1.3).
 N_PARAMS = 11
 
@@ -96,15 +98,6 @@ PARAM_NAMES = (
 
 #: SI unit of each entry of ``a``.
 PARAM_UNITS = ("kg m^2",) * 6 + ("N m", "N m", "N m", "N m s", "N m s")
-
-
-def _vec(x, n: int, name: str) -> np.ndarray:
-    v = np.asarray(x, dtype=float)
-    if v.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be finite, got {v}")
-    return v
 
 
 def _sym3(x, name: str) -> np.ndarray:
@@ -151,7 +144,7 @@ class FegParams:
         object.__setattr__(self, "I1", _sym3(self.I1, "I1"))
         object.__setattr__(self, "J2", _sym3(self.J2, "J2"))
         for name in ("armature", "viscous", "coulomb"):
-            v = _vec(getattr(self, name), 2, name)
+            v = finite_vector(getattr(self, name), 2, name)
             if np.any(v < 0.0):
                 raise ValueError(f"{name} must be non-negative, got {v}")
             object.__setattr__(self, name, v)

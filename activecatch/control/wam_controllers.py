@@ -57,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT
 from activecatch.control import checks
 from activecatch.control import wam_dynamics as wd
@@ -257,7 +258,7 @@ class WamAdaptiveController:
         self.coulomb_eps = float(coulomb_eps)
         if not (math.isfinite(self.coulomb_eps) and self.coulomb_eps >= 0.0):
             raise ValueError(f"coulomb_eps must be >= 0, got {coulomb_eps!r}")
-        self.gravity = wd._vec(gravity, 3, "gravity").copy()
+        self.gravity = finite_vector(gravity, 3, "gravity").copy()
         g = default_gamma(self.kd, coulomb_eps=self.coulomb_eps) if gamma is None else np.asarray(gamma, float)
         if g.shape != (N_PARAMS,) or not np.all(np.isfinite(g)) or np.any(g <= 0.0):
             raise ValueError(f"gamma must be {N_PARAMS} positive values (the diagonal of Gamma)")
@@ -438,7 +439,7 @@ def cartesian_to_joint_desired(q_now, p_d, v_d, a_d, q_seed=None, *, tol: float 
     if x is None or x.shape != (3, 3) or not np.isfinite(x).all():
         raise ValueError("p_d, v_d, a_d must be finite 3-vectors")
     p_d, v_d, a_d = x
-    q = wd._vec(q_now if q_seed is None else q_seed, 4, "q_seed").copy()
+    q = finite_vector(q_now if q_seed is None else q_seed, 4, "q_seed").copy()
     ok = False
     err = math.inf
     for _ in range(max_iter + 1):
@@ -456,7 +457,7 @@ def cartesian_to_joint_desired(q_now, p_d, v_d, a_d, q_seed=None, *, tol: float 
         if not np.isfinite(q).all():
             break
     if not ok:
-        seed = q if np.isfinite(q).all() else wd._vec(q_now, 4, "q_now")
+        seed = q if np.isfinite(q).all() else finite_vector(q_now, 4, "q_now")
         res = wam_ik.position_ik(p_d, np.clip(seed, _LO, _HI), tol=tol)
         if not res.success:
             return JointDesired(res.q, np.zeros(4), np.zeros(4), False, res.error)
@@ -480,7 +481,7 @@ class CartesianJointMapper:
     rate with a position correction)."""
 
     def __init__(self, q_start, **options):
-        self._q = wd._vec(q_start, 4, "q_start").copy()
+        self._q = finite_vector(q_start, 4, "q_start").copy()
         self._qd = np.zeros(4)
         self._qdd = np.zeros(4)
         self._t: float | None = None

@@ -73,6 +73,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import GRAVITY
 from activecatch.kinematics.wam import H17, WAM_DH
 
@@ -153,15 +154,6 @@ _IDX4 = np.arange(4)
 def _skew(x: np.ndarray) -> np.ndarray:
     """[x]x for stacked 3-vectors (..., 3) -> (..., 3, 3)."""
     return (x @ _EPS_SKEW).reshape(x.shape[:-1] + (3, 3))
-
-
-def _vec(x, n: int, name: str) -> np.ndarray:
-    v = np.asarray(x, dtype=float)
-    if v.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be finite")
-    return v
 
 
 def _sym(m: np.ndarray, name: str) -> np.ndarray:
@@ -275,7 +267,7 @@ class WamParams:
     gravity: np.ndarray = field(default_factory=lambda: GRAVITY_WAM.copy())
 
     def __post_init__(self) -> None:
-        m = _vec(self.mass, 4, "mass")
+        m = finite_vector(self.mass, 4, "mass")
         if np.any(m < 0.0):
             raise ValueError(f"link masses must be non-negative, got {m}")
         h = np.asarray(self.first_moment, dtype=float)
@@ -289,11 +281,11 @@ class WamParams:
         object.__setattr__(self, "first_moment", h.copy())
         object.__setattr__(self, "inertia", I)
         for name in ("armature", "viscous", "coulomb"):
-            v = _vec(getattr(self, name), 4, name)
+            v = finite_vector(getattr(self, name), 4, name)
             if np.any(v < 0.0):
                 raise ValueError(f"{name} must be non-negative, got {v}")
             object.__setattr__(self, name, v.copy())
-        object.__setattr__(self, "gravity", _vec(self.gravity, 3, "gravity").copy())
+        object.__setattr__(self, "gravity", finite_vector(self.gravity, 3, "gravity").copy())
 
     def vector(self) -> np.ndarray:
         """The full 52-parameter vector a (order of ``PARAM_NAMES``)."""
@@ -306,7 +298,7 @@ class WamParams:
         centre) added to link 4."""
         if not (math.isfinite(mass) and mass >= 0.0 and math.isfinite(radius) and radius >= 0.0):
             raise ValueError("payload mass and radius must be finite and non-negative")
-        pi = point_mass_vector(mass, _vec(pos_4, 3, "pos_4"), radius)
+        pi = point_mass_vector(mass, finite_vector(pos_4, 3, "pos_4"), radius)
         m, h, I = self.mass.copy(), self.first_moment.copy(), self.inertia.copy()
         m[3] += pi[0]
         h[3] += pi[1:4]
@@ -338,7 +330,7 @@ class WamParams:
         if site < 0:
             raise ValueError("model has no site 'wam_base'")
         data = mujoco.MjData(model)
-        for name, v in zip(TALON_JOINTS, _vec(talon_q, 3, "talon_q")):
+        for name, v in zip(TALON_JOINTS, finite_vector(talon_q, 3, "talon_q")):
             data.qpos[model.jnt_qposadr[jid(name)]] = v
         mujoco.mj_kinematics(model, data)
         q_arm = data.qpos[model.jnt_qposadr[wam_j]].copy()
@@ -396,7 +388,7 @@ def _inertia_from(iota: np.ndarray) -> np.ndarray:
 def params_from_vector(a, gravity=GRAVITY_WAM) -> WamParams:
     """``WamParams`` from a full 52-vector (inverse of ``WamParams.vector``;
     fails on a negative mass or friction, as the constructor does)."""
-    a = _vec(a, N_PARAMS, "a")
+    a = finite_vector(a, N_PARAMS, "a")
     links = a[:40].reshape(4, 10)
     return WamParams(
         mass=links[:, 0],
@@ -591,14 +583,14 @@ class BaseParameters:
 
     def of(self, a) -> np.ndarray:
         """a_base = beta a for a full vector (or ``WamParams``)."""
-        a = a.vector() if isinstance(a, WamParams) else _vec(a, N_PARAMS, "a")
+        a = a.vector() if isinstance(a, WamParams) else finite_vector(a, N_PARAMS, "a")
         return self.beta @ a
 
     def full(self, a_base) -> np.ndarray:
         """A full 52-vector with the same torques (base values in the base
         columns, zeros elsewhere): Y a_full = Y_base a_base."""
         a = np.zeros(N_PARAMS)
-        a[self.columns] = _vec(a_base, self.n, "a_base")
+        a[self.columns] = finite_vector(a_base, self.n, "a_base")
         return a
 
 
@@ -685,7 +677,7 @@ class WamModel:
         return self._M.copy()
 
     def _check(self, *xs):
-        return [_vec(x, 4, n) for x, n in zip(xs, ("q", "qd", "qd_r", "qdd_r"))]
+        return [finite_vector(x, 4, n) for x, n in zip(xs, ("q", "qd", "qd_r", "qdd_r"))]
 
     def rigid_body_torque(self, mo: LinkMotion) -> np.ndarray:
         """sum_{i >= j} s_j . f_i with f_i = M_i ar_i + v_i x* (M_i vr_i): the
@@ -747,7 +739,7 @@ class WamModel:
         return np.linalg.solve(self.mass_matrix(q), tau - bias)
 
     def kinetic_energy(self, q, qd) -> float:
-        qd = _vec(qd, 4, "qd")
+        qd = finite_vector(qd, 4, "qd")
         return float(0.5 * qd @ self.mass_matrix(q) @ qd)
 
     def potential_energy(self, q) -> float:

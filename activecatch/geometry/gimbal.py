@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT, CameraModel
 
 HALF_BASELINE = DEFAULT.room.half_baseline  # D, 3.2.2
@@ -42,15 +43,6 @@ _ZERO3.setflags(write=False)
 def _check_camera(camera: int) -> None:
     if camera not in (1, 2):
         raise ValueError(f"camera must be 1 or 2, got {camera!r}")
-
-
-def _vec3(v, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,):
-        raise ValueError(f"{name} must have shape (3,), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
 
 
 def _angle(v, name: str) -> float:
@@ -95,7 +87,7 @@ def angles_of_direction(u_feg) -> tuple[float, float]:
     tilt = atan2(u_z, u_y) and pan = atan2(-u_x, sqrt(u_y^2 + u_z^2)) (eqs. 3.23-3.25 for a
     direction). A direction along +/-x has no defined tilt: ValueError.
     """
-    u = _vec3(u_feg, "u_feg")
+    u = finite_vector(u_feg, 3, "u_feg")
     rho = math.hypot(u[1], u[2])
     if rho <= 1e-15 * max(1.0, abs(u[0])):
         raise ValueError("direction is along the baseline (x); tilt is undefined")
@@ -116,7 +108,7 @@ def camera_pose(
     """
     tilt = _angle(tilt, "tilt")
     pan = _angle(pan, "pan")
-    d_cam = _vec3(mount_offset, "mount_offset")
+    d_cam = finite_vector(mount_offset, 3, "mount_offset")
     R_feg_cam = gimbal_rotation(tilt, pan) @ R_BODY_CAM
     p_feg = rotation_center(camera, half_baseline) + R_feg_cam @ d_cam
     return p_feg, R_feg_cam
@@ -161,7 +153,7 @@ def project(
     min_depth: float = 1e-6,
 ) -> Projection:
     """Pin-hole projection of a FEG-frame point into one camera's image (non-square pixels: fx != fy)."""
-    p = _vec3(p_feg, "p_feg")
+    p = finite_vector(p_feg, 3, "p_feg")
     c_feg, R_feg_cam = camera_pose(tilt, pan, camera, half_baseline, mount_offset)
     p_cam = R_feg_cam.T @ (p - c_feg)
     depth = float(p_cam[2])

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT, CameraModel, FegLimits
 from activecatch.geometry import gimbal
 
@@ -97,15 +98,6 @@ class JointMotion:
 # --------------------------------------------------------------------------- input checks
 
 
-def _vec(v, n: int, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a}")
-    return a
-
-
 def _range_reason(q: np.ndarray, limits: FegLimits | None) -> str:
     if limits is None:
         return ""
@@ -144,7 +136,7 @@ def triangulate(
     Invalid for parallel (|sin(th2 - th4)| <= ``min_sin``) or diverging rays and,
     unless ``limits`` is None, for joint angles outside the gimbal's range.
     """
-    q = _vec(q_feg, 4, "q_feg")
+    q = finite_vector(q_feg, 4, "q_feg")
     reason = _range_reason(q, limits) or _forward_reason(q[1], q[3], min_sin)
     if reason:
         return StereoPoint(None, False, reason)
@@ -171,7 +163,7 @@ def triangulation_jacobian(
     J_dot = sum_k dJ/dq_k q_dot_k from the second derivatives of x and rho.
     No joint-limit check here: only the singular geometry is refused.
     """
-    q = _vec(q_feg, 4, "q_feg")
+    q = finite_vector(q_feg, 4, "q_feg")
     reason = _forward_reason(q[1], q[3], min_sin)
     if reason:
         return Jacobian(None, None, False, reason)
@@ -194,7 +186,7 @@ def triangulation_jacobian(
     )
     if qd_feg is None:
         return Jacobian(J, None, True)
-    qd = _vec(qd_feg, 4, "qd_feg")
+    qd = finite_vector(qd_feg, 4, "qd_feg")
     td, ud, vd = 0.5 * (qd[0] + qd[2]), qd[1], qd[3]
     S3 = S2 * S
     # Second derivatives of x(u, v) and rho(u, v).
@@ -234,7 +226,7 @@ def cartesian_motion(
     v = jac.J @ qd
     a = None
     if qdd_feg is not None:
-        a = jac.J @ _vec(qdd_feg, 4, "qdd_feg") + jac.J_dot @ qd
+        a = jac.J @ finite_vector(qdd_feg, 4, "qdd_feg") + jac.J_dot @ qd
     return CartesianMotion(pt.p, v, a, True)
 
 
@@ -261,7 +253,7 @@ def aim(
     rho = sqrt(y^2 + z^2). Invalid for a point behind the eyes (y < 0), on the
     baseline axis, or (unless ``limits`` is None) out of the gimbal's range.
     """
-    p = _vec(p_feg, 3, "p_feg")
+    p = finite_vector(p_feg, 3, "p_feg")
     reason = _aim_reason(p, min_rho)
     if reason:
         return JointAngles(None, False, reason)
@@ -290,7 +282,7 @@ def aim_jacobian(
     n = a^2 + rho^2) and H_rho = [[0,0,0],[0,z^2,-yz],[0,-yz,y^2]]/rho^3;
     J_aim_dot row i = (H_i p_dot)^T.
     """
-    p = _vec(p_feg, 3, "p_feg")
+    p = finite_vector(p_feg, 3, "p_feg")
     reason = _aim_reason(p, min_rho)
     if reason:
         return Jacobian(None, None, False, reason)
@@ -307,7 +299,7 @@ def aim_jacobian(
     J = np.array([g_t, pans[0][3], g_t, pans[1][3]])
     if pd_feg is None:
         return Jacobian(J, None, True)
-    pdx, pdy, pdz = (float(c) for c in _vec(pd_feg, 3, "pd_feg"))
+    pdx, pdy, pdz = (float(c) for c in finite_vector(pd_feg, 3, "pd_feg"))
     rho4 = rho2 * rho2
     # H_t p_dot, with H_t the Hessian of atan2(z, y).
     ht = [0.0, (2 * y * z * pdy + (z * z - y * y) * pdz) / rho4, ((z * z - y * y) * pdy - 2 * y * z * pdz) / rho4]
@@ -338,7 +330,7 @@ def joint_motion(
     qd = jac.J @ pd
     qdd = None
     if pdd_feg is not None:
-        qdd = jac.J @ _vec(pdd_feg, 3, "pdd_feg") + jac.J_dot @ pd
+        qdd = jac.J @ finite_vector(pdd_feg, 3, "pdd_feg") + jac.J_dot @ pd
     return JointMotion(ja.q, qd, qdd, True)
 
 
@@ -352,8 +344,8 @@ def triangulate_rays(o1, u1, o2, u2, min_angle: float = 1e-6) -> StereoPoint:
     (angle below ``min_angle`` rad) or their closest approach lies behind
     either origin. ``miss_distance`` is the closest approach distance.
     """
-    o1, o2 = _vec(o1, 3, "o1"), _vec(o2, 3, "o2")
-    u1, u2 = _vec(u1, 3, "u1"), _vec(u2, 3, "u2")
+    o1, o2 = finite_vector(o1, 3, "o1"), finite_vector(o2, 3, "o2")
+    u1, u2 = finite_vector(u1, 3, "u1"), finite_vector(u2, 3, "u2")
     n1, n2 = np.linalg.norm(u1), np.linalg.norm(u2)
     if n1 == 0.0 or n2 == 0.0:
         raise ValueError("ray directions must be non-zero")
@@ -375,7 +367,7 @@ def _offsets(mount_offsets) -> tuple[np.ndarray, np.ndarray]:
     if mount_offsets is None:
         return _ZERO3, _ZERO3
     d1, d2 = mount_offsets
-    return _vec(d1, 3, "mount_offsets[0]"), _vec(d2, 3, "mount_offsets[1]")
+    return finite_vector(d1, 3, "mount_offsets[0]"), finite_vector(d2, 3, "mount_offsets[1]")
 
 
 def triangulate_general(
@@ -390,7 +382,7 @@ def triangulate_general(
     ``mount_offsets`` = (d1, d2), each camera's focal point offset in its cam frame
     (see :mod:`~activecatch.geometry.gimbal`); None means both zero.
     """
-    q = _vec(q_feg, 4, "q_feg")
+    q = finite_vector(q_feg, 4, "q_feg")
     d1, d2 = _offsets(mount_offsets)
     reason = _range_reason(q, limits)
     if reason:
@@ -417,7 +409,7 @@ def compensate_focal_points(
     taken, and eqs. 3.20-3.22 applied with D' = |c1 - c2|/2 and the mean tilt;
     the result goes back by A.41. ``miss_distance`` is the lines' closest approach.
     """
-    q = _vec(q_feg, 4, "q_feg")
+    q = finite_vector(q_feg, 4, "q_feg")
     d1, d2 = _offsets(mount_offsets)
     reason = _range_reason(q, limits)
     if reason:
@@ -459,7 +451,7 @@ def aim_general(
     about |offset|/distance per step. theta1 and theta3 then differ in general.
     Invalid if the iteration does not settle or the point is behind the eyes.
     """
-    p = _vec(p_feg, 3, "p_feg")
+    p = finite_vector(p_feg, 3, "p_feg")
     d = _offsets(mount_offsets)
     start = aim(p, half_baseline, None)
     if not start.valid:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import WamLimits
 from activecatch.kinematics.wam import H17, WAM_DH, endpoint, frames
 
@@ -66,15 +67,6 @@ def _limits_arrays(limits: WamLimits) -> tuple[np.ndarray, np.ndarray]:
     if lo.shape != (4,) or hi.shape != (4,) or np.any(hi <= lo):
         raise ValueError("WamLimits must give 4 lower < upper joint limits")
     return lo, hi
-
-
-def _check_vec(x, n: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite")
-    return a
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -122,10 +114,10 @@ def position_ik(
     H. Fails (``success`` False, with a reason) when the target is beyond the
     arm's reach or the iteration does not converge within the joint limits.
     """
-    p_target = _check_vec(p_wam, 3, "p_wam")
-    q = _check_vec(q_seed, 4, "q_seed")
+    p_target = finite_vector(p_wam, 3, "p_wam")
+    q = finite_vector(q_seed, 4, "q_seed")
     lo, hi = _limits_arrays(limits)
-    w = _check_vec(weights, 4, "weights")
+    w = finite_vector(weights, 4, "weights")
     if not (damping > 0.0 and tol > 0.0 and max_step > 0.0 and max_iter >= 0):
         raise ValueError("position_ik needs damping, tol, max_step > 0 and max_iter >= 0")
     q_pref = 0.5 * (lo + hi)
@@ -188,8 +180,8 @@ def jacobian_dot_qd(q, qd) -> np.ndarray:
     is (w_i x z_i) x (p - o_i) + z_i x (p_dot - o_i_dot), with w_i the angular
     velocity of frame i, sum_{k<i} z_k qd_k.
     """
-    q = _check_vec(q, 4, "q")
-    qd = _check_vec(qd, 4, "qd")
+    q = finite_vector(q, 4, "q")
+    qd = finite_vector(qd, 4, "qd")
     Ts = frames(q)
     Z = np.array([T[:3, 2] for T in Ts[:4]])
     O = np.array([T[:3, 3] for T in Ts[:4]])
@@ -208,15 +200,15 @@ def jacobian_dot_qd(q, qd) -> np.ndarray:
 def joint_velocity(q, v_wam, *, singular_threshold: float = 1e-2) -> np.ndarray:
     """Minimum-norm joint velocity qd = J+ v_wam for a commanded end-point
     velocity (m/s, WAM frame); damped near a singularity."""
-    q = _check_vec(q, 4, "q")
-    v = _check_vec(v_wam, 3, "v_wam")
+    q = finite_vector(q, 4, "q")
+    v = finite_vector(v_wam, 3, "v_wam")
     return _pinv(_fk_and_jacobian(q)[1], singular_threshold) @ v
 
 
 def joint_acceleration(q, qd, a_wam, *, singular_threshold: float = 1e-2) -> np.ndarray:
     """Joint acceleration qdd = J+ (a_wam - Jdot qd) for a commanded end-point
     acceleration (m/s^2, WAM frame) at joint state (q, qd)."""
-    q = _check_vec(q, 4, "q")
-    qd = _check_vec(qd, 4, "qd")
-    a = _check_vec(a_wam, 3, "a_wam")
+    q = finite_vector(q, 4, "q")
+    qd = finite_vector(qd, 4, "qd")
+    a = finite_vector(a_wam, 3, "a_wam")
     return _pinv(_fk_and_jacobian(q)[1], singular_threshold) @ (a - jacobian_dot_qd(q, qd))

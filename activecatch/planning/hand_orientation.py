@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT
 from activecatch.control import wam_dynamics as wd
 
@@ -42,16 +43,9 @@ _FREE = (0, 1, 3)  # joints solved for the end point; joint 3 (index 2) is the s
 SWIVEL = 2
 
 
-def _vec(x, n: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite vector of shape ({n},)")
-    return a
-
-
 def forearm_axis(q) -> np.ndarray:
     """Unit z axis of WAM frame 4 (the forearm, elbow to hand) in the WAM frame."""
-    T = wd.frames(_vec(q, 4, "q"))
+    T = wd.frames(finite_vector(q, 4, "q"))
     return T[4][:3, 2].copy()
 
 
@@ -68,8 +62,8 @@ class SwivelSolution:
 def solve_with_swivel(p_wam, q3: float, q_seed, *, tol: float = 1e-7, max_iter: int = 20) -> SwivelSolution:
     """Joints 1, 2, 4 that put the end point at ``p_wam`` with joint 3 held at
     ``q3`` (Newton on the reduced 3x3 Jacobian from ``q_seed``)."""
-    p = _vec(p_wam, 3, "p_wam")
-    q = _vec(q_seed, 4, "q_seed").copy()
+    p = finite_vector(p_wam, 3, "p_wam")
+    q = finite_vector(q_seed, 4, "q_seed").copy()
     if not math.isfinite(q3):
         raise ValueError("q3 must be finite")
     q[SWIVEL] = float(q3)
@@ -90,7 +84,7 @@ def solve_with_swivel(p_wam, q3: float, q_seed, *, tol: float = 1e-7, max_iter: 
             dq *= 0.3 / n
         q[list(_FREE)] += dq
         if not np.isfinite(q).all():
-            q = _vec(q_seed, 4, "q_seed").copy()
+            q = finite_vector(q_seed, 4, "q_seed").copy()
             q[SWIVEL] = float(q3)
             err = math.inf
             break
@@ -117,9 +111,9 @@ def palm_posture(p_wam, v_rel_wam, q_seed, *, n_grid: int = 29, swivel_cost: flo
     (module docstring). Searches q3 over ``n_grid`` values in its joint range
     (within ``max_swivel_change`` of the seed's), then refines around the
  the score is cos(-z4, v_rel) - swivel_cost |q3 - q3_seed|."""
-    p = _vec(p_wam, 3, "p_wam")
-    v = _vec(v_rel_wam, 3, "v_rel_wam")
-    q0 = _vec(q_seed, 4, "q_seed")
+    p = finite_vector(p_wam, 3, "p_wam")
+    v = finite_vector(v_rel_wam, 3, "v_rel_wam")
+    q0 = finite_vector(q_seed, 4, "q_seed")
     if n_grid < 2:
         raise ValueError("n_grid must be at least 2")
     speed = float(np.linalg.norm(v))
@@ -209,7 +203,7 @@ def joint_desired_with_swivel(p_d, v_d, a_d, swivel: tuple[float, float, float],
     joint 3 following ``swivel`` = (q3, q3', q3''): joints 1, 2, 4 from the
     reduced Jacobian Jr, q_r' = Jr^-1 (v - J3 q3'), q_r'' = Jr^-1 (a - J' q'
     - J3 q3''), so J q' = v and J q'' + J' q' = a exactly."""
-    p_d, v_d, a_d = (_vec(x, 3, n) for x, n in ((p_d, "p_d"), (v_d, "v_d"), (a_d, "a_d")))
+    p_d, v_d, a_d = (finite_vector(x, 3, n) for x, n in ((p_d, "p_d"), (v_d, "v_d"), (a_d, "a_d")))
     q3, qd3, qdd3 = (float(x) for x in swivel)
     sol = solve_with_swivel(p_d, q3, q_seed)
     q = sol.q

@@ -24,18 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT
 from activecatch.planning.catch_point import BallPath, WorkspaceLimits
 
 #: Safety limit on the commanded Cartesian acceleration, per axis (5.1).
 ACCEL_LIMIT = 15.0
-
-
-def _vec3(x, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite 3-vector")
-    return a
 
 
 def clamp_acceleration(a_wam, limit: float = ACCEL_LIMIT) -> np.ndarray:
@@ -57,7 +51,7 @@ def cubic_coefficients(t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0)
     Eq. 4.8 as corrected in ERRATA (a parenthesis was lost):
     a_p = 2/(t2 - t1) [ -(1/6) j_p (t2^2 + t1 t2 - 2 t1^2) + (p2 - p1)/(t2 - t1) - v1 ].
     """
-    p1, v1, p2, v2 = (_vec3(x, n) for x, n in ((p1, "p1"), (v1, "v1"), (p2, "p2"), (v2, "v2")))
+    p1, v1, p2, v2 = (finite_vector(x, 3, n) for x, n in ((p1, "p1"), (v1, "v1"), (p2, "p2"), (v2, "v2")))
     T = float(t2) - float(t1)
     if not (np.isfinite(T) and T > 0.0):
         raise ValueError("cubic path needs finite times with t2 > t1")
@@ -230,8 +224,8 @@ class SecondOrderFilterPath:
     def __init__(self, params: SecondOrderFilterParams, t0: float, p0_wam, v0_wam=(0.0, 0.0, 0.0)):
         self.params = params
         self.t = float(t0)
-        self.p = _vec3(p0_wam, "p0_wam").copy()
-        self.v = _vec3(v0_wam, "v0_wam").copy()
+        self.p = finite_vector(p0_wam, 3, "p0_wam").copy()
+        self.v = finite_vector(v0_wam, 3, "v0_wam").copy()
         self.a = np.zeros(3)
         self.lam = params.lambda_low  # eq. 4.5: starts at lambda_low
 
@@ -243,8 +237,8 @@ class SecondOrderFilterPath:
             raise ValueError("SecondOrderFilterPath.update needs non-decreasing finite times")
         if not np.isfinite(hand_ball_distance) or hand_ball_distance < 0.0:
             raise ValueError("hand_ball_distance must be finite and non-negative")
-        pc = _vec3(p_c_wam, "p_c_wam")
-        vc = _vec3(v_c_wam, "v_c_wam") if self.params.match_velocity else np.zeros(3)
+        pc = finite_vector(p_c_wam, 3, "p_c_wam")
+        vc = finite_vector(v_c_wam, 3, "v_c_wam") if self.params.match_velocity else np.zeros(3)
         prm = self.params
         target = prm.lambda_high if hand_ball_distance < prm.near_distance else prm.lambda_low
         f = 1.0 - math.exp(-dt / prm.lambda_tau)
@@ -335,11 +329,11 @@ class PostCatchPath:
         self._dv = np.zeros(3)
         if hand_state is not None:
             pb, vb = ball_path.predict(self.t_catch)
-            self._dp = _vec3(hand_state[0], "hand position") - _vec3(pb, "predicted position")
-            self._dv = _vec3(hand_state[1], "hand velocity") - _vec3(vb, "predicted velocity")
+            self._dp = finite_vector(hand_state[0], 3, "hand position") - finite_vector(pb, 3, "predicted position")
+            self._dv = finite_vector(hand_state[1], 3, "hand velocity") - finite_vector(vb, 3, "predicted velocity")
         p, v = self._matched(self.t_match_end)
-        self._p0 = _vec3(p, "predicted position")
-        self._v0 = _vec3(v, "predicted velocity")
+        self._p0 = finite_vector(p, 3, "predicted position")
+        self._v0 = finite_vector(v, 3, "predicted velocity")
         self._k = 0  # integration steps done
         self._p = self._p0.copy()
         self._v = self._v0.copy()
@@ -347,13 +341,13 @@ class PostCatchPath:
     def _matched(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         p, v = self.path.predict(t)
         s = t - self.t_catch
-        return (_vec3(p, "predicted position") + self._dp + self._dv * s,
-                _vec3(v, "predicted velocity") + self._dv)
+        return (finite_vector(p, 3, "predicted position") + self._dp + self._dv * s,
+                finite_vector(v, 3, "predicted velocity") + self._dv)
 
     def _ball_acceleration(self, t: float) -> np.ndarray:
         acc = getattr(self.path, "acceleration", None)
         if callable(acc):
-            return _vec3(acc(t), "ball acceleration")
+            return finite_vector(acc(t), 3, "ball acceleration")
         h = 1e-3  # central difference of the predicted velocity (exact for a parabola)
         return (np.asarray(self.path.predict(t + h)[1]) - np.asarray(self.path.predict(t - h)[1])) / (
             2.0 * h

@@ -25,15 +25,9 @@ import math
 
 import numpy as np
 
+from activecatch.checks import finite_vector
 from activecatch.config import DEFAULT
 from activecatch.kinematics.wam import endpoint_pose
-
-
-def _vec(x, n: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be a finite vector of shape ({n},)")
-    return a
 
 
 def fold_half_turn(theta: float) -> float:
@@ -45,8 +39,8 @@ def fold_half_turn(theta: float) -> float:
 def velocity_in_hand_frame(q_wam, v_wam) -> np.ndarray:
     """B.13: the catch velocity in WAM frame 4 (the end-effector frame),
     v_ee = R_wam_ee^T v_wam."""
-    q = _vec(q_wam, 4, "q_wam")
-    v = _vec(v_wam, 3, "v_wam")
+    q = finite_vector(q_wam, 4, "q_wam")
+    v = finite_vector(v_wam, 3, "v_wam")
     _, R_wam_ee = endpoint_pose(q)
     return R_wam_ee.T @ v
 
@@ -70,7 +64,7 @@ def forearm_angle(q_wam, v_wam, *, min_projected_speed: float = 1e-3, fallback: 
 def closing_direction_wam(q_wam, forearm: float) -> np.ndarray:
     """Unit direction along which the fingers close, in the WAM frame, for arm
     posture q_wam and forearm angle ``forearm`` (rad)."""
-    q = _vec(q_wam, 4, "q_wam")
+    q = finite_vector(q_wam, 4, "q_wam")
     if not math.isfinite(forearm):
         raise ValueError("forearm angle must be finite")
     _, R_wam_ee = endpoint_pose(q)
