@@ -199,6 +199,19 @@ class OracleFit:
         return self._path.predict(t)
 
 
+class _PredictedPath:
+    """The fit seen only as a ball path (``predict``), for the planners: the fit's other
+    attributes (e.g. ``ParabolicFit.acceleration``) are not a path's."""
+
+    __slots__ = ("_fit",)
+
+    def __init__(self, fit):
+        self._fit = fit
+
+    def predict(self, t):
+        return self._fit.predict(t)
+
+
 class Catcher:
     """The catching sequence of Fig. 4-1 on an arm, a hand and the eyes."""
 
@@ -289,14 +302,8 @@ class Catcher:
             self.log.constants.append((t, self.fit.n_points, C))
         return changed
 
-    def _ball_path(self):
-        fit = self.fit
-
-        class _Path:
-            def predict(self, t):
-                return fit.predict(t)
-
-        return _Path()
+    def _ball_path(self) -> "_PredictedPath":
+        return _PredictedPath(self.fit)
 
     # ---------------------------------------------------------------- phases
     def _set_phase(self, t: float, name: str) -> None:
