@@ -172,6 +172,31 @@ def test_freeze_fixes_the_time_and_follows_the_fit():
         planner.freeze(float("nan"))
 
 
+def test_frozen_point_is_judged_against_the_frozen_workspace():
+    # a policy that searches outside a 0.45 m cylinder but lets the frozen point drift to the
+    # arm's 0.25 m safety cylinder (CatchPointParams.frozen_limits)
+    wide = CatchPointParams(stop_deceleration=None, limits=WorkspaceLimits(inner_radius=0.45),
+                            frozen_limits=WorkspaceLimits())
+    strict = CatchPointParams(stop_deceleration=None, limits=WorkspaceLimits(inner_radius=0.45))
+    path = toss([1.5, 0.3], [-2.0, 0.0], z_at=-0.1, t_at=0.75)
+    drifted = toss([1.5, 0.2], [-2.0, 0.0], z_at=-0.1, t_at=0.75)  # 0.1 m nearer the base axis
+    for params, keeps in ((wide, True), (strict, False)):
+        planner = CatchPointPlanner(params)
+        first = planner.plan(path, T0, T0)
+        assert first.catchable and np.hypot(*first.p_catch[:2]) >= 0.45
+        planner.freeze(first.t_catch)
+        p_xy = drifted.predict(first.t_catch)[0][:2]
+        assert 0.25 < np.hypot(*p_xy) < 0.45
+        plan = planner.plan(drifted, T0 + 0.4, T0)
+        assert plan.catchable == keeps
+        if not keeps:
+            assert plan.reason == Reason.FROZEN + Reason.INNER
+    # past the safety cylinder the wide policy gives up too
+    planner = CatchPointPlanner(wide)
+    planner.freeze(planner.plan(path, T0, T0).t_catch)
+    assert not planner.plan(toss([1.3, 0.0], [-2.0, 0.0], z_at=-0.1, t_at=0.75), T0 + 0.4, T0).catchable
+
+
 def test_deceleration_constraint_catches_fast_balls_higher():
     # At the closest approach the ball falls at ~4.9 m/s: after 0.05 s of
     # matching, braking at 15 m/s^2 would need ~0.9 m, more than the room above

@@ -20,6 +20,7 @@ from activecatch.planning.paths import (
     clamp_acceleration,
     cubic_coefficients,
     plan_cubic_path,
+    plan_end_correction,
 )
 
 LIM = WorkspaceLimits()
@@ -166,6 +167,39 @@ def test_late_replan_takes_the_alpha_needing_least_acceleration():
     easy = plan_cubic_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM,
                            accel_limit=ACCEL_LIMIT)
     assert easy.alpha == 1.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(vec, vec, vec, st.floats(0.02, 0.3))
+def test_end_correction_meets_its_target_or_the_acceleration_limit(d1, w1, target, T):
+    d1, w1, target = d1 * 0.01, w1 * 0.1, target * 0.02  # cm offsets, dm/s rates
+    c = plan_end_correction(1.0, d1, w1, 1.0 + T, target, ACCEL_LIMIT)
+    p1, v1, _ = c.sample(1.0)
+    p2, v2, _ = c.sample(1.0 + T)
+    np.testing.assert_allclose(p1, d1, atol=1e-12)
+    np.testing.assert_allclose(v1, w1, atol=1e-12)
+    np.testing.assert_allclose(v2, 0.0, atol=1e-9)  # the held path's end velocity is kept
+    # the end lies on the step from d1 toward the target
+    step, moved = target - d1, p2 - d1
+    k = float(moved @ step / (step @ step)) if step @ step > 0 else 0.0
+    np.testing.assert_allclose(moved, k * step, atol=1e-9)
+    assert -1e-9 <= k <= 1 + 1e-9
+    if k < 1 - 1e-9 and k > 1e-9:  # cut short: by the limit, which it then just meets
+        assert float(np.max(c.max_abs_acceleration())) == pytest.approx(ACCEL_LIMIT)
+    if k > 1e-9:
+        assert float(np.max(c.max_abs_acceleration())) <= ACCEL_LIMIT + 1e-6
+
+
+def test_end_correction_small_and_early_is_taken_whole_late_and_large_is_cut():
+    early = plan_end_correction(0.0, np.zeros(3), np.zeros(3), 0.2, [0.0, 0.01, -0.01])
+    np.testing.assert_allclose(early.sample(0.2)[0], [0.0, 0.01, -0.01], atol=1e-12)
+    # 3 cm in 30 ms needs 6 * 0.03 / 0.03^2 = 200 m/s^2: cut to the 15 m/s^2 fraction
+    late = plan_end_correction(0.0, np.zeros(3), np.zeros(3), 0.03, [0.03, 0.0, 0.0])
+    assert late.sample(0.03)[0][0] == pytest.approx(0.03 * ACCEL_LIMIT / 200.0)
+    with pytest.raises(ValueError):
+        plan_end_correction(0.1, np.zeros(3), np.zeros(3), 0.1, np.zeros(3))
+    with pytest.raises(ValueError):
+        plan_end_correction(0.0, np.zeros(3), [np.nan, 0, 0], 0.1, np.zeros(3))
 
 
 # ----------------------------------------------------- second-order filter ---

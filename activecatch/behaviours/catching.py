@@ -18,6 +18,13 @@ Blocks (2.2):
   with force fields above the floor and around the base (4.7). An
   uncatchable ball sends the arm home.
 
+In the last ``final_path_hold`` before the catch no new cubic is planned (it
+would need accelerations no arm has); with ``final_correction`` each new fit
+instead shifts the held path's end point to the fit's point at the frozen
+catch time by a small cubic offset within the acceleration limit
+(``paths.plan_end_correction``), so the last 0.3 s of data still steer the
+hand (not in the thesis).
+
 With ``CatchPolicy.palm_swivel`` (not in the thesis; 4.1.1 and 6.2.4 say a
 palm would help) the arm's redundant degree of freedom, the elbow's swivel
 (joint 3), is planned at every new cubic so that the ball's expected motion
@@ -56,6 +63,7 @@ from activecatch.planning.paths import (
     SecondOrderFilterPath,
     clamp_acceleration,
     plan_cubic_path,
+    plan_end_correction,
 )
 from activecatch.planning.hand_orientation import SwivelPath, joint_desired_with_swivel, palm_posture
 from activecatch.planning.talon import forearm_angle
@@ -108,6 +116,11 @@ class CatchPolicy:
     swivel_min_norm_fallback: bool = False
     # limit on the planned and commanded Cartesian acceleration, per axis (5.1: 15 m/s^2)
     accel_limit: float = ACCEL_LIMIT
+    # while the path is held (final_path_hold), each new fit moves the held path's end point to
+    # the fit's point at the frozen catch time (paths.plan_end_correction; not in the thesis),
+    # until this long before the catch
+    final_correction: bool = False
+    correction_stop: float = 0.02  # s
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -116,6 +129,9 @@ class CatchPolicy:
             raise ValueError(f"path must be 'cubic' or 'filter', got {self.path!r}")
         if self.triangulation not in ("closed_form", "rays"):
             raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
+        if self.final_correction and self.final_path_hold > self.close_lead:
+            # the correction aims at the frozen catch time, which the close command fixes
+            raise ValueError("final_correction needs final_path_hold <= close_lead")
 
 
 #: A waiting pose for ``palm_swivel``: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
@@ -133,10 +149,15 @@ POLICIES: dict[str, CatchPolicy] = {
     # 104 mm for the parabola), a catch point kept 0.45 m from the base axis (the thesis's 0.25 m
     # cylinder lets it fold the elbow to its stop while braking) and the path held for the last
     # 0.2 s (later re-plans ask for more than the arm can follow), and the arm's adaptation at its
-    # nominal gains rather than 4.1.2's fivefold (133/200 against 124/200 on seeds 100-139, 200-259, 300-399)
+    # nominal gains rather than 4.1.2's fivefold (133/200 against 124/200 on seeds 100-139, 200-259, 300-399).
+    # Then (seeds 200-259 and 300-399, 2026-12-13, session 3): a frozen point may drift into the 0.45 m margin
+    # as far as the arm's 0.25 m safety cylinder instead of sending the arm home (42/60 -> 46/60 on 200-259),
+    # and the held path's end point follows the fit (final_correction) with the path held from 0.3 s
+    # before the catch (133/160 against 122/160 for the 0.2 s hold without the correction)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
-                            final_path_hold=0.2, catch_adaptation_gain=1.0,
-                            planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45))),
+                            final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
+                            planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
+                                                     frozen_limits=WorkspaceLimits())),
 }
 
 
@@ -237,6 +258,7 @@ class Catcher:
         self._p_d, self._v_d, self._a_d = p0.copy(), np.zeros(3), np.zeros(3)
         self._home_p = p0
         self._path: CubicPath | None = None
+        self._correction: CubicPath | None = None  # offset added to the held path (final_correction)
         self._filter: SecondOrderFilterPath | None = None
         self._post: PostCatchPath | None = None
         self._plan: CatchPlan | None = None
@@ -313,7 +335,7 @@ class Catcher:
     def _go_home(self, t: float, reason: str) -> None:
         self.log.uncatchable_reason = reason
         self.log.t_uncatchable = t
-        self._path = CubicPath.build(t, self._p_d, self._v_d, t + 0.8, self._home_p, np.zeros(3))
+        self._set_path(CubicPath.build(t, self._p_d, self._v_d, t + 0.8, self._home_p, np.zeros(3)))
         self._set_phase(t, "home")
 
     def _plan_catch(self, t: float) -> None:
@@ -327,17 +349,37 @@ class Catcher:
             return
         self._plan = plan
         if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
-            self._path = self._cubic_to(t, plan.t_catch, plan.p_catch, plan.v_catch)
+            self._set_path(self._cubic_to(t, plan.t_catch, plan.p_catch, plan.v_catch))
             if pol.palm_swivel:
                 self._plan_swivel(t, plan)
+        elif pol.path == "cubic" and pol.final_correction and self._path is not None \
+                and self._path.t2 - t >= pol.correction_stop:
+            self._correct_end(t, plan.p_catch)
         elif pol.path == "filter" and self._filter is None:
             self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
         if self.phase == "tracking":
             self._set_phase(t, "catching")
 
+    def _set_path(self, path: CubicPath) -> None:
+        self._path, self._correction = path, None
+
     def _planned(self, t: float):
-        """The cubic's desired (p, v, a) at t (held at its end)."""
-        return self._path.sample(min(t, self._path.t2))
+        """The cubic's desired (p, v, a) at t (held at its end), with the end-point correction."""
+        p, v, a = self._path.sample(min(t, self._path.t2))
+        c = self._correction
+        if c is not None:
+            dp, dv, da = c.sample(min(t, c.t2))
+            p = p + dp
+            if t < c.t2:
+                v, a = v + dv, a + da
+        return p, v, a
+
+    def _correct_end(self, t: float, p_catch) -> None:
+        """Move the held path's end point to the fit's latest catch point (final_correction)."""
+        path, c = self._path, self._correction
+        target = np.asarray(p_catch) + np.asarray(self.policy.catch_offset_wam) - path.sample(path.t2)[0]
+        d1, w1, _ = c.sample(t) if c is not None else (np.zeros(3), np.zeros(3), None)
+        self._correction = plan_end_correction(t, d1, w1, path.t2, target, self.policy.accel_limit)
 
     def _cubic_to(self, t: float, t2: float, p2, v2) -> CubicPath:
         """The cubic of eqs. 4.6-4.11 from the desired state now to (p2, alpha v2) at t2 (4.5.2)."""
@@ -411,7 +453,7 @@ class Catcher:
         t_peak = t + max(0.0, v0[2] / GRAVITY)
         p_peak, _ = self.fit.predict(t_peak)
         target = self._into_workspace(p_peak)
-        self._path = CubicPath.build(t, self._p_d, self._v_d, t + self.policy.initial_motion_time, target, np.zeros(3))
+        self._set_path(CubicPath.build(t, self._p_d, self._v_d, t + self.policy.initial_motion_time, target, np.zeros(3)))
 
     def _into_workspace(self, p: np.ndarray) -> np.ndarray:
         lim = self.policy.planner.limits

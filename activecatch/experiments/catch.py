@@ -313,6 +313,8 @@ class GraspJudge:
 
 def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: float | None, toss) -> str:
     log = catcher.log
+    if log.uncatchable_reason and (log.t_close is not None or log.fit_points >= catcher.policy.min_fit_points):
+        return "judged uncatchable"  # also after the close command: the frozen point left the workspace (4.4.2)
     if log.t_close is None:
         if log.t_trigger is None or log.fit_points < catcher.policy.min_fit_points:
             return "lost by the eyes"

@@ -29,7 +29,11 @@ Catch point determination (4.4.2) is a catch *time* search:
 
 It is rerun at every new fit. After the close command (4.6) the catch time is
 frozen (``freeze``); the point still follows the fit and the ball becomes
-uncatchable if that point leaves the workspace.
+uncatchable if that point leaves the workspace (4.4.2), by default the same
+limits the search used. ``CatchPointParams.frozen_limits`` can name a wider
+one: a policy that searches inside a margin of its own (a larger inner
+cylinder than the arm's safety cylinder) need not abort a catch whose frozen
+point drifts a few millimetres into that margin as the fit converges.
 """
 
 from __future__ import annotations
@@ -157,6 +161,8 @@ class CatchPointParams:
     stop_clearance: float = 0.0  # m above the floor
     match_duration: float = 0.05  # s (4.7)
     floor_z: float = -DEFAULT.room.wam_base_height  # foam floor in the WAM frame
+    # the workspace a frozen catch point must stay in (4.4.2); None: ``limits``
+    frozen_limits: WorkspaceLimits | None = None
 
     def __post_init__(self):
         for name in ("min_lead", "step", "max_lookahead", "min_speed_xy"):
@@ -253,7 +259,7 @@ class CatchPointPlanner:
             st = self._state(path, self._t_frozen)
             if st is None:
                 return CatchPlan(False, None, None, None, Reason.BAD_PATH, frozen=True)
-            bad = lim.violation(st[0])
+            bad = (self.params.frozen_limits or lim).violation(st[0])
             if bad is not None:
                 return CatchPlan(False, None, None, None, Reason.FROZEN + bad, frozen=True)
             return CatchPlan(True, self._t_frozen, st[0], st[1], "", frozen=True)

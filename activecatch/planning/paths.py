@@ -182,6 +182,36 @@ def plan_cubic_path(
             alpha = 0.0
 
 
+def plan_end_correction(t1: float, d1, w1, t2: float, target, accel_limit: float = ACCEL_LIMIT) -> CubicPath:
+    """A correction added to a held catch path (not in the thesis; 4.4.2 lets the
+    catch point follow the fit after the catch time is frozen, and this is how a
+    held path follows it): the cubic offset from its present value d1 and rate w1
+    at t1 to ``target`` with zero rate at the catch time t2, so the hand's path
+    moves its end point by ``target`` without changing its end velocity.
+
+    The acceleration of a cubic is linear in time and affine in its end value,
+    so the largest fraction k in [0, 1] of the step (target - d1) that keeps
+    every axis within +/-``accel_limit`` has a closed form; the correction aims
+    at d1 + k (target - d1). Where no k keeps to the limit (w1 alone breaks it)
+    the step is not taken (k = 0)."""
+    T = float(t2) - float(t1)
+    if not (np.isfinite(T) and T > 0.0) or not accel_limit > 0.0:
+        raise ValueError("need t2 > t1 and a positive accel_limit")
+    d1 = finite_vector(d1, 3, "d1")
+    w1 = finite_vector(w1, 3, "w1")
+    step = finite_vector(target, 3, "target") - d1
+    # a(t1) = 6 step / T^2 - 4 w1 / T and a(t2) = -6 step / T^2 + 2 w1 / T (eqs. 4.7-4.10, v2 = 0):
+    # each axis at each end allows k in an interval; take the largest k in all of them and [0, 1]
+    lo, hi = 0.0, 1.0
+    for gain, base in ((6.0 / T**2, -4.0 / T), (-6.0 / T**2, 2.0 / T)):
+        for g, b in zip(gain * step, base * w1):
+            if abs(g) > 1e-12:  # a step too small to matter on this axis limits nothing
+                k1, k2 = (-accel_limit - b) / g, (accel_limit - b) / g
+                lo, hi = max(lo, min(k1, k2)), min(hi, max(k1, k2))
+    k = hi if lo <= hi else 0.0
+    return CubicPath.build(t1, d1, w1, t2, d1 + k * step, np.zeros(3))
+
+
 # --------------------------------------------------------------------------
 # Second-order filter (4.5.1)
 # --------------------------------------------------------------------------
