@@ -208,6 +208,31 @@ def test_lambda_schedule_direction():
         np.testing.assert_allclose(tr2.lam, [p.lambda_min + p.lambda_max - lam_far])
 
 
+def test_coast_limit_covers_an_overrun_and_not_a_loss():
+    """The reference extrapolates over the longest normal gap (the estimate is t_d
+    old, one overrun skips a field: 3.4.3, 5.3.2) and then holds, so a camera
+    whose object is hidden waits near where it last saw it instead of carrying
+    on at the last rate."""
+    assert GeneralizedTrackerParams().coast_limit_s > T_D + 2.0 / 60.0
+    half_height = 120.0 / 1828.808  # the window's half-height (rad), config.CameraModel
+    rate = 0.5  # rad/s when the object disappears
+    drift = {}
+    for coast in (GeneralizedTrackerParams().coast_limit_s, 0.25):  # the default, the first choice
+        tr = GeneralizedTracker(1, GeneralizedTrackerParams(coast_limit_s=coast))
+        for k in range(801):
+            tr.record_eye(k / 400.0, np.zeros(1))
+        for k in range(20):
+            tr.measure(k / 60.0, k / 60.0 + T_D, np.array([rate * k / 60.0]))
+        seen = tr.x[0]
+        for k in range(20, 44):  # hidden for 0.4 s: packets without a blob
+            tr.measure(k / 60.0, k / 60.0 + T_D, None)
+        q, qd, _ = tr.reference(44 / 60.0)
+        assert qd[0] == 0.0
+        drift[coast] = abs(q[0] - seen)
+    assert drift[GeneralizedTrackerParams().coast_limit_s] < half_height  # still in view if it reappears there
+    assert drift[0.25] > half_height
+
+
 def test_coast_limit_and_reinitialisation():
     p = GeneralizedTrackerParams()
     tr = GeneralizedTracker(1, p)

@@ -285,9 +285,17 @@ class GeneralizedTrackerParams:
     nominal_delay_s: float = VISION_DELAY_S
     # True: ignore the packet's t_capture and use t_arrival - t_d, as the thesis did.
     use_nominal_delay: bool = False
-    # choose: longest coast on the constant-acceleration extrapolation without
-    # data; after it the reference holds and the next packet re-initialises.
-    coast_limit_s: float = 0.25
+    # Longest coast on the constant-acceleration extrapolation without data; after
+    # it the reference holds (zero velocity and acceleration, as for a still object,
+    # 3.4.2) and the next packet re-initialises. The trajectory generator integrates
+    # "between vision samples" (3.4.3): the estimate is t_d old and the longest normal
+    # gap between samples is one overrun, two fields (30 Hz, 2.3, 5.3.2), so normal
+    # extrapolation ends by t_d + 2 fields (0.068 s); one more field covers the
+    # latency's variation with image content (6.1). Longer means the object is not
+    # in view (hidden or lost): extrapolating on would carry the eyes away from where
+    # it was last seen (0.25 s, the first choice, sent a camera 0.1-0.15 rad off
+    # while the thrower's body hid the ball in the back-swing).
+    coast_limit_s: float = VISION_DELAY_S + 3.0 / DEFAULT.rates.camera_hz
     # choose: eye history, 1024 samples (2.5 s at 400 Hz).
     history_capacity: int = 1024
     # choose: how far past the newest eye sample a capture time may fall (2 eye ticks).
@@ -350,8 +358,10 @@ class GeneralizedTracker(TrackerBase):
     0.2 E_x the reference scatters about twice as much as the measurement.
 
     Missed frames (``offset=None``) leave the state alone: the reference keeps
-    coasting and the next t_v, taken from the stamps, spans the gap. Packets not
-    newer than the last applied one are rejected (this tracker has no buffer).
+    coasting and the next t_v, taken from the stamps, spans the gap. After
+    ``coast_limit_s`` without a measurement the reference holds where the coast
+    ended, and the next blob starts a new track. Packets not newer than the last
+    applied one are rejected (this tracker has no buffer).
     """
 
     def __init__(self, n_joints: int, params: GeneralizedTrackerParams | None = None):
