@@ -208,6 +208,21 @@ def test_lambda_schedule_direction():
         np.testing.assert_allclose(tr2.lam, [p.lambda_min + p.lambda_max - lam_far])
 
 
+def test_default_schedule_opens_the_filter_when_lagging():
+    """3.4.3: a large integrated offset (the eyes lagging) raises the filter's
+    bandwidth, i.e. lowers eq. 3.39's lambda; on a speeding-up target that lags
+    less than the literal reading (lambda up, more smoothing)."""
+    assert GeneralizedTrackerParams().lambda_increases_with_offset is False
+    accel = 8.0  # rad/s^2, about the tracking-limit pass's speed-up at 3 m/s
+    target = lambda t: np.array([0.5 * accel * t * t])  # noqa: E731
+    rms = {}
+    for increases in (False, True):
+        tr = GeneralizedTracker(1, GeneralizedTrackerParams(lambda_increases_with_offset=increases))
+        ts, err = simulate(tr, target, 0.6)
+        rms[increases] = float(np.sqrt(np.mean(err[ts > 0.2] ** 2)))
+    assert rms[False] < 0.5 * rms[True]
+
+
 def test_coast_limit_covers_an_overrun_and_not_a_loss():
     """The reference extrapolates over the longest normal gap (the estimate is t_d
     old, one overrun skips a field: 3.4.3, 5.3.2) and then holds, so a camera

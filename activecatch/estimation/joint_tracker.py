@@ -278,9 +278,13 @@ class GeneralizedTrackerParams:
     integrated_offset_full: float = 2.0 * 5.0 * PIXEL_ARC_RAD * 0.2
     # Leak of the offset integrator so old lag is forgotten. choose.
     integrator_time_constant_s: float = 0.25
-    # Direction of the lambda schedule. True: as the thesis says, a large integrated
-    # offset increases lambda (see GeneralizedTracker for the doubt about it).
-    lambda_increases_with_offset: bool = True
+    # Direction of the lambda schedule (3.4.3). False: a large integrated offset (the
+    # eyes lagging) lowers eq. 3.39's lambda, i.e. raises the filter's bandwidth, which
+    # is what the prose schedules ("the bandwidth of the filter is varied ... if the
+    # integrated offset is large, lambda is increased"; "we cannot simply use the upper
+    # bound because of the increased oscillations"). True: eq. 3.39's lambda itself
+    # rises with the offset (more smoothing when lagging). See GeneralizedTracker.
+    lambda_increases_with_offset: bool = False
     # Processing delay t_d (3.4.3); used only with use_nominal_delay.
     nominal_delay_s: float = VISION_DELAY_S
     # True: ignore the packet's t_capture and use t_arrival - t_d, as the thesis did.
@@ -341,17 +345,23 @@ class GeneralizedTracker(TrackerBase):
     full table runs (a_f starts at its first raw value).
 
     The filter constant lam moves between ``lambda_min`` and ``lambda_max`` with a
-    leaky integral of the offset of the blob from the screen centre. The thesis
-    says a large integrated offset *increases* lam, and that is the default. With
-    lam as printed in eq. 3.39 (weight on the old value) a larger lam means a
-    *lower* bandwidth, more smoothing and more lag, just when the offset says the
-    eyes are lagging; and "we cannot simply use the upper bound because of the
-    increased oscillations for slower moving objects" only makes sense if lam is
-    a bandwidth. The prose therefore reads as if lam were the bandwidth, and for
-    eq. 3.39's form the opposite direction seems right; it is available as
-    ``lambda_increases_with_offset=False``. (In the closed-loop simulation of the
-    tests, a constant-acceleration target with 1 mrad noise, the reversed
-    direction gave the lower error, and its gap grows with the bounds' spread.)
+    leaky integral of the offset of the blob from the screen centre. The prose of
+    3.4.3 schedules the filter's *bandwidth*: "The bandwidth of the filter is
+    varied depending upon the integrated offset", a constant offset "indicates
+    that the tracking is lagging", "if the integrated offset is large, lambda is
+    increased", and "we cannot simply use the upper bound because of the
+    increased oscillations for slower moving objects". With lam as printed in
+    eq. 3.39 (weight on the old value) a larger lam is a *lower* bandwidth, more
+    smoothing and more lag, and its upper bound gives the fewest oscillations,
+    so both sentences hold only if the prose's lambda is the bandwidth, 1 - lam
+    here. The default therefore lowers eq. 3.39's lam as the integrated offset
+    grows (``lambda_increases_with_offset=False``); ``True`` is the literal
+    reading. In the twin's tracking-limit pass (``experiments.tracking_limit``)
+    the literal reading holds lam at its upper bound through the speed-up: at
+    3 m/s its velocity estimate lags by a third (1.0 against 1.6 rad/s), the
+    eyes fall up to 137 px behind (the window's half-height is 120 px), and it
+    loses the ball at 3.5 m/s; this reading stays within 32 px at 3 m/s and
+    keeps the ball to 5.5 m/s (thesis: 4 m/s, fails above 4-5 m/s).
 
     The weighting damps small alternating centroid jitter well, but the velocity
     block and the integration over t_d amplify white noise: with Gaussian noise of
