@@ -278,16 +278,28 @@ class GeneralizedTrackerParams:
     integrated_offset_full: float = 2.0 * 5.0 * PIXEL_ARC_RAD * 0.2
     # Leak of the offset integrator so old lag is forgotten. choose.
     integrator_time_constant_s: float = 0.25
-    # Direction of the lambda schedule. True: as the thesis says, a large integrated
-    # offset increases lambda (see GeneralizedTracker for the doubt about it).
-    lambda_increases_with_offset: bool = True
+    # Direction of the lambda schedule (3.4.3). False: a large integrated offset (the
+    # eyes lagging) lowers eq. 3.39's lambda, i.e. raises the filter's bandwidth, which
+    # is what the prose schedules ("the bandwidth of the filter is varied ... if the
+    # integrated offset is large, lambda is increased"; "we cannot simply use the upper
+    # bound because of the increased oscillations"). True: eq. 3.39's lambda itself
+    # rises with the offset (more smoothing when lagging). See GeneralizedTracker.
+    lambda_increases_with_offset: bool = False
     # Processing delay t_d (3.4.3); used only with use_nominal_delay.
     nominal_delay_s: float = VISION_DELAY_S
     # True: ignore the packet's t_capture and use t_arrival - t_d, as the thesis did.
     use_nominal_delay: bool = False
-    # choose: longest coast on the constant-acceleration extrapolation without
-    # data; after it the reference holds and the next packet re-initialises.
-    coast_limit_s: float = 0.25
+    # Longest coast on the constant-acceleration extrapolation without data; after
+    # it the reference holds (zero velocity and acceleration, as for a still object,
+    # 3.4.2) and the next packet re-initialises. The trajectory generator integrates
+    # "between vision samples" (3.4.3): the estimate is t_d old and the longest normal
+    # gap between samples is one overrun, two fields (30 Hz, 2.3, 5.3.2), so normal
+    # extrapolation ends by t_d + 2 fields (0.068 s); one more field covers the
+    # latency's variation with image content (6.1). Longer means the object is not
+    # in view (hidden or lost): extrapolating on would carry the eyes away from where
+    # it was last seen (0.25 s, the first choice, sent a camera 0.1-0.15 rad off
+    # while the thrower's body hid the ball in the back-swing).
+    coast_limit_s: float = VISION_DELAY_S + 3.0 / DEFAULT.rates.camera_hz
     # choose: eye history, 1024 samples (2.5 s at 400 Hz).
     history_capacity: int = 1024
     # choose: how far past the newest eye sample a capture time may fall (2 eye ticks).
@@ -333,25 +345,33 @@ class GeneralizedTracker(TrackerBase):
     full table runs (a_f starts at its first raw value).
 
     The filter constant lam moves between ``lambda_min`` and ``lambda_max`` with a
-    leaky integral of the offset of the blob from the screen centre. The thesis
-    says a large integrated offset *increases* lam, and that is the default. With
-    lam as printed in eq. 3.39 (weight on the old value) a larger lam means a
-    *lower* bandwidth, more smoothing and more lag, just when the offset says the
-    eyes are lagging; and "we cannot simply use the upper bound because of the
-    increased oscillations for slower moving objects" only makes sense if lam is
-    a bandwidth. The prose therefore reads as if lam were the bandwidth, and for
-    eq. 3.39's form the opposite direction seems right; it is available as
-    ``lambda_increases_with_offset=False``. (In the closed-loop simulation of the
-    tests, a constant-acceleration target with 1 mrad noise, the reversed
-    direction gave the lower error, and its gap grows with the bounds' spread.)
+    leaky integral of the offset of the blob from the screen centre. The prose of
+    3.4.3 schedules the filter's *bandwidth*: "The bandwidth of the filter is
+    varied depending upon the integrated offset", a constant offset "indicates
+    that the tracking is lagging", "if the integrated offset is large, lambda is
+    increased", and "we cannot simply use the upper bound because of the
+    increased oscillations for slower moving objects". With lam as printed in
+    eq. 3.39 (weight on the old value) a larger lam is a *lower* bandwidth, more
+    smoothing and more lag, and its upper bound gives the fewest oscillations,
+    so both sentences hold only if the prose's lambda is the bandwidth, 1 - lam
+    here. The default therefore lowers eq. 3.39's lam as the integrated offset
+    grows (``lambda_increases_with_offset=False``); ``True`` is the literal
+    reading. In the twin's tracking-limit pass (``experiments.tracking_limit``)
+    the literal reading holds lam at its upper bound through the speed-up: at
+    3 m/s its velocity estimate lags by a third (1.0 against 1.6 rad/s), the
+    eyes fall up to 137 px behind (the window's half-height is 120 px), and it
+    loses the ball at 3.5 m/s; this reading stays within 32 px at 3 m/s and
+    keeps the ball to 5.5 m/s (thesis: 4 m/s, fails above 4-5 m/s).
 
     The weighting damps small alternating centroid jitter well, but the velocity
     block and the integration over t_d amplify white noise: with Gaussian noise of
     0.2 E_x the reference scatters about twice as much as the measurement.
 
     Missed frames (``offset=None``) leave the state alone: the reference keeps
-    coasting and the next t_v, taken from the stamps, spans the gap. Packets not
-    newer than the last applied one are rejected (this tracker has no buffer).
+    coasting and the next t_v, taken from the stamps, spans the gap. After
+    ``coast_limit_s`` without a measurement the reference holds where the coast
+    ended, and the next blob starts a new track. Packets not newer than the last
+    applied one are rejected (this tracker has no buffer).
     """
 
     def __init__(self, n_joints: int, params: GeneralizedTrackerParams | None = None):
