@@ -121,6 +121,12 @@ class CatchPolicy:
     # until this long before the catch
     final_correction: bool = False
     correction_stop: float = 0.02  # s
+    # the arm posture the forearm angle is computed for (4.6, B.2): "now", the present desired
+    # posture (as the thesis), or "catch", the posture the inverse kinematics reaches at the catch
+    # by following the planned path from the present one (not in the thesis)
+    forearm_posture: str = "now"
+    # keep turning the forearm after the close command (True) or hold it from then (False)
+    forearm_until_catch: bool = False
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -129,6 +135,8 @@ class CatchPolicy:
             raise ValueError(f"path must be 'cubic' or 'filter', got {self.path!r}")
         if self.triangulation not in ("closed_form", "rays"):
             raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
+        if self.forearm_posture not in ("now", "catch"):
+            raise ValueError(f"forearm_posture must be 'now' or 'catch', got {self.forearm_posture!r}")
         if self.final_correction and self.final_path_hold > self.close_lead:
             # the correction aims at the frozen catch time, which the close command fixes
             raise ValueError("final_correction needs final_path_hold <= close_lead")
@@ -266,6 +274,7 @@ class Catcher:
         self._eye_feed = False
         self._swivel: SwivelPath | None = None
         self._q_catch: np.ndarray | None = None  # planned posture at the catch (palm_swivel)
+        self._q_forearm: np.ndarray | None = None  # the posture the forearm angle is for ("catch")
         self._qd_d = np.zeros(4)
         self._qdd_d = np.zeros(4)
         self._t_ik: float | None = None
@@ -373,6 +382,19 @@ class Catcher:
             if t < c.t2:
                 v, a = v + dv, a + da
         return p, v, a
+
+    def _posture_at(self, t: float, t_catch: float, step: float = 0.025) -> np.ndarray:
+        """The desired joints at ``t_catch``: the inverse kinematics (the mapper's Newton on the
+        position from the last solution, minimum-norm) run along the planned path from now."""
+        q = self._q_d.copy()
+        n = max(1, math.ceil((t_catch - t) / step))
+        for k in range(1, n + 1):
+            p, v, a = self._planned(t + (t_catch - t) * k / n)
+            jd = cartesian_to_joint_desired(q, p, v, a, q)
+            if not jd.success:
+                break
+            q = jd.q
+        return q
 
     def _correct_end(self, t: float, p_catch) -> None:
         """Move the held path's end point to the fit's latest catch point (final_correction)."""
@@ -523,8 +545,16 @@ class Catcher:
         self.arm.command(self.controller.step(t, s.q, s.qd, q_d, qd_d, qdd_d))
 
         # the Talon: fingers across the ball's path (4.6), from the catch velocity
-        if self.phase in ("catching",) and self._plan is not None and self._plan.v_catch is not None:
-            q_catch = self._q_d if self._q_catch is None else self._q_catch
+        turning = ("catching", "closing") if pol.forearm_until_catch else ("catching",)
+        if self.phase in turning and self._plan is not None and self._plan.v_catch is not None:
+            if self._q_catch is not None:
+                q_catch = self._q_catch
+            elif pol.forearm_posture == "catch" and self._path is not None and pol.path == "cubic":
+                if changed or self._q_forearm is None:
+                    self._q_forearm = self._posture_at(t, self._plan.t_catch)
+                q_catch = self._q_forearm
+            else:
+                q_catch = self._q_d
             self._forearm = forearm_angle(q_catch, self._plan.v_catch, fallback=self._forearm)
             self.talon.set_forearm(self._forearm)
         self.log.arm.append((t, self._p_d.copy(), wam_kin.endpoint(s.q), self._v_d.copy(), self._a_d.copy()))
