@@ -161,6 +161,43 @@ def test_occlusion_by_the_thrower(twin):
         assert 0.2 * full < seen < 0.95 * full
 
 
+def test_closed_form_rays_give_mujocos_answers(twin, monkeypatch):
+    """Occlusion and per-pixel shadow rays tested in closed form against the few geoms
+    that can be in the way (``closed_form_rays``, sim.geom_rays) hide exactly the pixels
+    that ``mj_multiRay`` against the whole scene hides: the ball in the thrower's hand
+    (behind the torso and arm, in their shadows) for several tosses and behind the
+    Talon's palm, both cameras, trained table."""
+    from activecatch.sim import geom_rays
+
+    table = train_ball_colour(twin, rendered=False)
+    fast = FastCameras(twin.model, twin.ix.feg_cameras, table, NO_JITTER)
+    rays = FastCameras(twin.model, twin.ix.feg_cameras, table, FastCameraParams(gain_jitter_sd=0.0,
+                                                                                closed_form_rays=False))
+    calls = []
+    real = geom_rays.ray_geom
+    monkeypatch.setattr(geom_rays, "ray_geom", lambda *a, **k: calls.append(1) or real(*a, **k))
+    n_hidden = 0
+    scenes = []
+    for seed in range(1, 7):
+        for t in (0.0, 0.3, 0.6):  # the swing carries the ball past the torso
+            tw = Twin()
+            tw.set_toss(sample_toss(seed))
+            tw.thrower.apply(tw.data, t)
+            mujoco.mj_forward(tw.model, tw.data)
+            _place(tw, tw.ball_position())
+            scenes.append(tw.data)
+    _talon_scene(twin)
+    scenes.append(twin.data)
+    for data in scenes:
+        for k in range(2):
+            full = len(fast.object_pixels(data, k, "ball_geom", visible_only=False)[0])
+            seen = fast.object_pixels(data, k, "ball_geom")
+            assert all(np.array_equal(a, b) for a, b in zip(seen, rays.object_pixels(data, k, "ball_geom")))
+            n_hidden += full - len(seen[0])
+            assert fast.analyse(data, k) == rays.analyse(data, k)
+    assert n_hidden > 1000 and calls  # the closed-form tests really ran, and hid pixels
+
+
 def test_lighting_moves_the_centroid_and_gain_is_seeded(twin):
     """With the trained table, part of the ball fails to key in some places (3.4.3), and
     the centroid moves off the projected centre; a gain changes the keyed set."""

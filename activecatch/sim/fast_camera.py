@@ -99,6 +99,7 @@ import mujoco
 import numpy as np
 
 from activecatch.config import DEFAULT, CameraModel
+from activecatch.sim import geom_rays
 from activecatch.vision.board import (
     BoardClock,
     BoardParams,
@@ -119,6 +120,8 @@ RENDERED_GROUPS = (1, 1, 1, 0, 0, 0)
 
 _SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 _BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
+_CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+_CYLINDER = int(mujoco.mjtGeom.mjGEOM_CYLINDER)
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,10 @@ class FastCameraParams:
     exact_lighting: bool = False
     # geom groups that are drawn, hence occlude and cast shadows (mjvOption default)
     visible_groups: tuple[int, ...] = RENDERED_GROUPS
+    # occlusion and per-pixel shadow rays tested in closed form against the few geoms
+    # that can be in the way (sim.geom_rays, MuJoCo's formulas) instead of mj_multiRay
+    # against the whole scene: the same answers, several times faster
+    closed_form_rays: bool = True
 
     def __post_init__(self) -> None:
         for name in ("edge_shrink_px", "gain_jitter_sd", "sphere_light_gain"):
@@ -215,6 +222,40 @@ def _material(m: mujoco.MjModel, g: int) -> tuple[np.ndarray, float, float, floa
         return (np.array(m.mat_rgba[mat, :3], float), float(m.mat_emission[mat]),
                 float(m.mat_specular[mat]), float(m.mat_shininess[mat]))
     return np.array(m.geom_rgba[g, :3], float), 0.0, 0.5, 0.5
+
+
+def _segment_distance(A: np.ndarray, C: np.ndarray, pos: np.ndarray, xmat: np.ndarray, h: float) -> float:
+    """Shortest distance between the segment A -> C and a geom's axis segment (centre
+    ``pos``, half-length ``h`` along the z column of ``xmat``), in scalar arithmetic
+    (the closest-points method of Ericson, Real-Time Collision Detection, 5.1.9)."""
+    ax, ay, az = float(A[0]), float(A[1]), float(A[2])
+    d1x, d1y, d1z = float(C[0]) - ax, float(C[1]) - ay, float(C[2]) - az
+    zx, zy, zz = float(xmat[2]), float(xmat[5]), float(xmat[8])
+    px, py, pz = float(pos[0]) - h * zx, float(pos[1]) - h * zy, float(pos[2]) - h * zz
+    d2x, d2y, d2z = 2.0 * h * zx, 2.0 * h * zy, 2.0 * h * zz
+    rx, ry, rz = ax - px, ay - py, az - pz
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    if a <= 1e-300:
+        s, t = 0.0, (min(max(f / e, 0.0), 1.0) if e > 1e-300 else 0.0)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= 1e-300:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            den = a * e - b * b
+            s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > 0.0 else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                s, t = min(max(-c / a, 0.0), 1.0), 0.0
+            elif t > 1.0:
+                s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
+    dx = rx + d1x * s - d2x * t
+    dy = ry + d1y * s - d2y * t
+    dz = rz + d1z * s - d2z * t
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def _power(x: np.ndarray, e: float) -> np.ndarray:
@@ -309,6 +350,9 @@ class FastCameras:
         # per camera: occluders other than the camera's own body (inside the near plane)
         occ_body = np.asarray(model.geom_bodyid, int)[self._occluders]
         self._occ_idx = [np.flatnonzero(occ_body != b) for b in self._cam_body]
+        self._geom_kind = [int(x) for x in model.geom_type]
+        # per geom: has a closed-form ray test (sim.geom_rays)
+        self._closed_form = np.isin(np.asarray(model.geom_type, int), list(geom_rays.SUPPORTED))
         # per-camera ray directions through every pixel centre, cam frame (x right, y up, -z forward)
         cm = camera_model
         self._u = (np.arange(cm.width) - cm.cx) / cm.fx  # right, per column
@@ -493,7 +537,7 @@ class FastCameras:
                 elif state < 0:  # a shadow edge crosses the object: one ray per pixel
                     if P_w is None:
                         P_w = O + P @ R.T
-                    lit[j] = self._lit_pixels(data, obj, lpos_w[j], P_w)
+                    lit[j] = self._lit_pixels(data, obj, lpos_w[j], P_w, ('light', j))
         diffuse = L.diffuse[act] * rgba
         specular = L.specular[act] * obj.specular
         use_spec = self.params.specular and obj.specular > 0
@@ -565,13 +609,42 @@ class FastCameras:
             n_lit += not (dist >= 0 and int(self._geomid[0]) != obj.geom and dist < 1.0 - 1e-6)
         return 1 if n_lit == 5 else (0 if n_lit == 0 else -1)
 
-    def _lit_pixels(self, data, obj: _Object, lpos: np.ndarray, pts_w: np.ndarray) -> np.ndarray:
-        """Per point: does the segment from the light reach it (or the object) unblocked?"""
-        vec = np.ascontiguousarray((pts_w - lpos).reshape(-1))
+    def _lit_pixels(self, data, obj: _Object, lpos: np.ndarray, pts_w: np.ndarray, key=None) -> np.ndarray:
+        """Per point: does the segment from the light reach it (or the object) unblocked?
+
+        The model is ``mj_multiRay`` from the light (nearest geom other than the object,
+        closer than the point: blocked). With ``closed_form_rays`` the rays are tested
+        only against the object and the geoms that the clearance tests of ``_clear``
+        cannot rule out of the segments from the light to the object (no other geom can
+        be met before the point), nearest first in geom order as MuJoCo takes them
+        (``sim.geom_rays``); ``key`` names the light for the clearance cache."""
+        vec = np.ascontiguousarray(pts_w - lpos)
         nray = len(pts_w)
+        cand = None
+        if self.params.closed_form_rays:
+            gset = self._shadow_pre[obj.geom]
+            left = self._in_the_way(data, lpos, np.asarray(data.geom_xpos[obj.geom]), gset,
+                                    key if key is not None else ("light at", tuple(lpos.tolist())))
+            if left is not None:
+                gids = gset["gid"][left]
+                if self._closed_form[gids].all():
+                    cand = sorted(set(gids.tolist()) | {obj.geom})
+        if cand is not None:
+            m = self.model
+            xpos, xmat = data.geom_xpos, data.geom_xmat
+            a = vec[:, 0] * vec[:, 0] + vec[:, 1] * vec[:, 1] + vec[:, 2] * vec[:, 2]
+            dist = np.full(nray, -1.0)
+            gid = np.full(nray, -1, np.intp)
+            for g in cand:  # ascending geom ids, the object's included: MuJoCo's order and tie rule
+                x = geom_rays.ray_geom(m.geom_type[g], m.geom_size[g], xpos[g], xmat[g], lpos, vec, a)
+                closer = (x >= 0) & ((x < dist) | (dist < 0))
+                dist[closer] = x[closer]
+                gid[closer] = g
+            return ~((gid >= 0) & (gid != obj.geom) & (dist < 1.0 - 1e-6))
         gid = np.empty(nray, np.int32)
         dist = np.empty(nray)
-        mujoco.mj_multiRay(self.model, data, lpos, vec, self._groups, 1, -1, gid, dist, None, nray, math.inf)
+        mujoco.mj_multiRay(self.model, data, lpos, vec.reshape(-1), self._groups, 1, -1, gid, dist, None, nray,
+                           math.inf)
         return ~((gid >= 0) & (gid != obj.geom) & (dist < 1.0 - 1e-6))
 
     def _occlusion(self, data, k: int, obj: _Object, O, R, c, box, t, pix_r, pix_c):
@@ -615,21 +688,62 @@ class FastCameras:
         cand &= ~(near_proj >= dC + rho_t)
         if not cand.any():
             return None
-        # image region that the candidates can cover
+        # image region that each candidate can cover (None: all of the object's box)
         r0, r1, c0, c1 = box
-        region = np.zeros((r1 - r0, c1 - c0), bool)
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
-        for j in np.flatnonzero(cand):
+        cj = np.flatnonzero(cand)
+        regions = []
+        for j in cj:
+            g = int(gid[j])
+            if self._geom_kind[g] in (_CAPSULE, _CYLINDER):
+                # 4. capsules and cylinders (inside the capsule of the same axis and radius):
+                # the axis segment further than radius + rho from the segment O -> C_w, or
+                # the whole capsule beyond the object along the line of sight
+                r_g, h_g = float(m.geom_size[g, 0]), float(m.geom_size[g, 1])
+                X = data.geom_xmat[g]
+                if _segment_distance(O, C_w, data.geom_xpos[g], X, h_g) > (r_g + rho_t) * (1.0 + 1e-9) + 1e-9:
+                    continue
+                z_u = abs(float(X[2] * u[0] + X[5] * u[1] + X[8] * u[2]))
+                if float((data.geom_xpos[g] - O) @ u) - h_g * z_u - r_g >= (dC + rho_t) * (1.0 + 1e-9) + 1e-9:
+                    continue
             if inside[j] or not np.isfinite(rb[j]) or half[j].max() > 1e3:
-                region[:] = True
-                break
+                regions.append((j, None))
+                continue
             pts = centre[j] + (signs * half[j]) @ xmat[j].T
             b = self._bbox_points((pts - O) @ R)
             if b is None:
                 continue
             rr0, rr1, cc0, cc1 = max(b[0], r0), min(b[1], r1), max(b[2], c0), min(b[3], c1)
             if rr0 < rr1 and cc0 < cc1:
-                region[rr0 - r0 : rr1 - r0, cc0 - c0 : cc1 - c0] = True
+                regions.append((j, (rr0, rr1, cc0, cc1)))
+        if not regions:
+            return None
+        if self.params.closed_form_rays and self._closed_form[gid[cj]].all():
+            # the rays against the candidates alone: a pixel is hidden when one of them is
+            # met nearer than the object (any other geom was ruled out above, and the
+            # object itself is met at t, so MuJoCo's nearest-geom answer is the same)
+            hidden = np.zeros(len(pix_r), bool)
+            for j, reg in regions:
+                if reg is None:
+                    sel = np.arange(len(pix_r))
+                else:
+                    rr0, rr1, cc0, cc1 = reg
+                    sel = np.flatnonzero((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1))
+                    if len(sel) == 0:
+                        continue
+                d_cam = np.stack([self._u[pix_c[sel]], self._v[pix_r[sel]], np.ones(len(sel))], axis=1)
+                g = int(gid[j])
+                x = geom_rays.ray_geom(m.geom_type[g], m.geom_size[g], data.geom_xpos[g], data.geom_xmat[g],
+                                       O, d_cam @ R.T)
+                hidden[sel] |= (x >= 0) & (x < t[sel] - 1e-7)
+            return hidden
+        region = np.zeros((r1 - r0, c1 - c0), bool)
+        for _, reg in regions:
+            if reg is None:
+                region[:] = True
+                break
+            rr0, rr1, cc0, cc1 = reg
+            region[rr0 - r0 : rr1 - r0, cc0 - c0 : cc1 - c0] = True
         need = region[pix_r - r0, pix_c - c0]
         if not need.any():
             return None
@@ -696,8 +810,10 @@ class FastCameras:
         # itself (the shadow rays of _shadow_state exclude no body)
         self._occ_pre = [{o.geom: self._geom_set(idx[self._occluders[idx] != o.geom], o) for o in self._objects}
                          for idx in self._occ_idx]
-        alpha_any = self._drawn
-        self._shadow_pre = {o.geom: self._geom_set(None, o, alpha_any[alpha_any != o.geom]) for o in self._objects}
+        # (opaque geoms only: mj_ray does not see the others, and the closed-form shadow
+        # rays of _lit_pixels take their candidates from this set)
+        opaque = self._occluders
+        self._shadow_pre = {o.geom: self._geom_set(None, o, opaque[opaque != o.geom]) for o in self._objects}
 
     def _geom_set(self, sel, obj: _Object, gids=None):
         """Constants of a clearance test against a set of geoms (``_clear``): ``sel``
@@ -717,7 +833,10 @@ class FastCameras:
         return {"gid": gid, "half": half, "offset": offset if offset.any() else None, "static": static,
                 "planes": {}, "all": np.arange(len(gid)),
                 "rb": rb, "reach2": reach * reach,
-                "rbg": np.where(plane, np.inf, np.asarray(m.geom_rbound, float)[gid]) * (1.0 + 1e-9) + 1e-9}
+                "rbg": np.where(plane, np.inf, np.asarray(m.geom_rbound, float)[gid]) * (1.0 + 1e-9) + 1e-9,
+                # capsules and cylinders: (axis half-length, radius + rb with margin), else None
+                "round": [(float(m.geom_size[g, 1]), (float(m.geom_size[g, 0]) + rb) * (1.0 + 1e-9) + 1e-9)
+                          if int(m.geom_type[g]) in (_CAPSULE, _CYLINDER) else None for g in gid]}
 
     def _clear(self, data, A: np.ndarray, C_w: np.ndarray, gset, key) -> bool:
         """Conservative: True only when no geom of ``gset`` can meet a segment from the
@@ -727,6 +846,14 @@ class FastCameras:
         from the segment A -> C_w. The faces of geoms welded to the world are cached per
         apex ``key`` (lights and focal points hardly move) and re-validated every call;
         with more than four geoms left near the segment it gives up (False)."""
+        left = self._in_the_way(data, A, C_w, gset, key, give_up=4)
+        return left is not None and len(left) == 0
+
+    def _in_the_way(self, data, A: np.ndarray, C_w: np.ndarray, gset, key, give_up: int | None = None):
+        """Indices into ``gset`` of the geoms that ``_clear``'s tests cannot rule out of
+        the segments from A to the object's bounding sphere (every other geom of the set
+        meets none of them); None when more than ``give_up`` are left near the segment
+        after the bounding-sphere test."""
         rb = gset["rb"]
         planes = gset["planes"].get(key)
         if planes is None:
@@ -739,12 +866,12 @@ class FastCameras:
             if fail.any():  # the apex or the object crossed the cached faces: test those geoms fully
                 rest = np.concatenate([rest, sel[fail]])
         if len(rest) == 0:
-            return True
+            return rest
         gid = gset["gid"][rest]
         w = C_w - A
         dC = math.sqrt(float(w @ w))
         if dC <= 0.0:
-            return False
+            return None
         e = w / dC
         xpos_all = np.asarray(data.geom_xpos)
         rel = xpos_all[gid] - A
@@ -756,9 +883,9 @@ class FastCameras:
         near = np.flatnonzero((np.einsum("ij,ij->i", off, off) <= gset["reach2"][rest])
                               & (s_raw - gset["rbg"][rest] <= dC + rb))
         if len(near) == 0:
-            return True
-        if len(near) > 4:
-            return False  # crowded (a hand around the ball): the rays decide
+            return near
+        if give_up is not None and len(near) > give_up:
+            return None  # crowded (a hand around the ball): the rays decide
         # the few others: a face plane of the box with A and the whole sphere outside it
         g_near = gid[near]
         X = np.asarray(data.geom_xmat)[g_near].reshape(-1, 3, 3)
@@ -769,7 +896,16 @@ class FastCameras:
         al = np.einsum("nji,nj->ni", X, A - xpos)
         cl = np.einsum("nji,nj->ni", X, C_w - xpos)
         sep = ((al - half > 0) & (cl - half > rb)) | ((-al - half > 0) & (-cl - half > rb))
-        return bool(sep.any(axis=1).all())
+        left = rest[near[~sep.any(axis=1)]]
+        if len(left) == 0:
+            return left
+        # capsules and cylinders (inside the capsule of the same axis and radius): their
+        # axis segment further than radius + rb from the segment A -> C_w
+        rnd = gset["round"]
+        keep = [i for i in left.tolist() if rnd[i] is None
+                or _segment_distance(A, C_w, xpos_all[gset["gid"][i]], data.geom_xmat[gset["gid"][i]], rnd[i][0])
+                <= rnd[i][1]]
+        return np.array(keep, np.intp)
 
     def _static_planes(self, A: np.ndarray, gset):
         """For the apex A (a light, a focal point): per geom welded to the world, the
@@ -901,7 +1037,7 @@ class FastCameras:
             need = np.flatnonzero(hit.ravel() & (row > 0.0))
             if len(need):
                 P_w = O + P4[:3].reshape(3, hw)[:, need].T @ R.T
-                row[need[~self._lit_pixels(data, obj, xl[j], P_w)]] = 0.0
+                row[need[~self._lit_pixels(data, obj, xl[j], P_w, ('light', j))]] = 0.0
         if use_spec:
             Y = X[i_spec:]
             _power_inplace(Y, 128.0 * obj.shininess)
