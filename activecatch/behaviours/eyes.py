@@ -130,6 +130,7 @@ class EyeSystem:
         self._following = [False, False]
         self.reacquisitions = 0
         self._hold: list[np.ndarray | None] = [None, None]
+        self._path_memo: dict = {}  # joint-space path values of this tick (set_path_prediction)
         self.tracking = False
         self.adapting = params.controller == "adaptive"
         self.eye_hz = DEFAULT.rates.eye_control_hz
@@ -150,6 +151,7 @@ class EyeSystem:
                             weight: float) -> None:
         """Feed the fitted ball path (in FEG joint space, 4 joints) into both
         trackers' references with the given weight (4.2.2)."""
+        memo = self._path_memo = {}
         for k, cam in enumerate(self.cameras):
             if fn is None:
                 cam.tracker.set_path_prediction(None)
@@ -157,10 +159,19 @@ class EyeSystem:
                 sl = slice(2 * k, 2 * k + 2)
 
                 def part(t, sl=sl, cam=cam):
-                    try:
-                        q, qd, qdd = fn(t)
-                    except ValueError:  # the path leaves what the eyes can aim at
+                    # fn gives all four joints: both cameras' trackers ask for the same
+                    # instant in one 400 Hz tick, so it is evaluated once per tick and
+                    # instant (the memo is cleared at every update)
+                    v = memo.get(t)
+                    if v is None:
+                        try:
+                            v = fn(t)
+                        except ValueError as exc:  # the path leaves what the eyes can aim at
+                            v = exc
+                        memo[t] = v
+                    if isinstance(v, ValueError):
                         return cam.tracker.estimate(t)
+                    q, qd, qdd = v
                     return q[sl], qd[sl], qdd[sl]
 
                 cam.tracker.set_path_prediction(part, weight)
@@ -279,6 +290,7 @@ class EyeSystem:
 
     def update(self, t: float) -> None:
         """The 400 Hz eye-control block."""
+        self._path_memo.clear()
         states = [c.gimbal.read() for c in self.cameras]
         for cam, s in zip(self.cameras, states):
             cam.history.record(t, s.q)

@@ -224,10 +224,19 @@ def reference_motion(n: int = 200, duration: float = 2.0, q0=(0.0, 0.4, 0.0, 1.6
 
 def default_gamma(kd=DEFAULT_KD, rate: float = DEFAULT_RATE, coulomb_eps: float = DEFAULT_COULOMB_EPS) -> np.ndarray:
     """Gamma of A.21 on ``reference_motion`` (the regressor at the desired
-    motion: q = q_d, qr = q_d)."""
-    q, qd, qdd = reference_motion()
-    Ys = np.array([controller_regressor(q[k], qd[k], qd[k], qdd[k], coulomb_eps=coulomb_eps) for k in range(len(q))])
-    return gamma_a21(Ys, kd, rate)
+    motion: q = q_d, qr = q_d). A pure function of its arguments: computed once
+    per (kd, rate, coulomb_eps) and copied out (every toss builds a controller)."""
+    key = (tuple(_gain(kd, "kd").tolist()), float(rate), float(coulomb_eps))
+    g = _DEFAULT_GAMMA.get(key)
+    if g is None:
+        q, qd, qdd = reference_motion()
+        Ys = np.array([controller_regressor(q[k], qd[k], qd[k], qdd[k], coulomb_eps=coulomb_eps)
+                       for k in range(len(q))])
+        g = _DEFAULT_GAMMA[key] = gamma_a21(Ys, kd, rate)
+    return g.copy()
+
+
+_DEFAULT_GAMMA: dict[tuple, np.ndarray] = {}
 
 
 class WamAdaptiveController:
