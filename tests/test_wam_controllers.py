@@ -314,3 +314,44 @@ def test_adaptation_picks_up_a_held_balls_mass(gamma):
     assert estimates[0] == pytest.approx(m, abs=0.02)
     assert estimates[1] < 0.015
     assert estimates[0] - estimates[1] > 0.6 * m
+
+
+def test_damped_jjt_shortcut_matches_the_eigenvalue_test():
+    """_damped_jjt settles "far from a singularity" with a determinant/trace bound on
+    the smallest eigenvalue; it damps exactly where the eigen-solver says to, random
+    and near-singular Jacobians alike."""
+    from activecatch.control.wam_controllers import _damped_jjt
+
+    rng = np.random.default_rng(3)
+    n_damped = 0
+    for k in range(3000):
+        J = rng.normal(size=(3, 4)) * rng.uniform(0.01, 1.0)
+        if k % 3 == 0:  # rows nearly dependent
+            J[2] = J[1] * rng.uniform(0.5, 2.0) + rng.normal(size=4) * rng.uniform(0.0, 0.05)
+        JJ = J @ J.T
+        s2 = float(np.linalg.eigvalsh(JJ)[0])
+        want = JJ.copy()
+        if s2 < 1e-4:
+            want[np.diag_indices(3)] += 1e-4 - max(s2, 0.0)
+            n_damped += 1
+        assert np.array_equal(_damped_jjt(J, 1e-2), want)
+    assert n_damped > 100
+
+
+def test_mapper_reuses_a_held_set_point_exactly():
+    """A set point held still gives the mapper the same inputs every tick: it answers
+    from its last result, the same bits as solving again. The FK end point's cache
+    hands out copies: changing one does not change later answers."""
+    p = wam.endpoint(np.array([0.1, 0.5, -0.2, 1.4]))
+    m1 = wc.CartesianJointMapper([0.0, 0.4, 0.0, 1.6])
+    m2 = wc.CartesianJointMapper([0.0, 0.4, 0.0, 1.6])
+    zero = np.zeros(3)
+    for k in range(6):
+        a = m1.update(0.005 * k, p, zero, zero)
+        m2._last = None  # always solves
+        b = m2.update(0.005 * k, p, zero, zero)
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.qd, b.qd) and np.array_equal(a.qdd, b.qdd)
+    q = np.array([0.2, 0.3, 0.1, 1.2])
+    e1 = wam.endpoint(q)
+    e1[:] = 0.0
+    assert np.array_equal(wam.endpoint(q), wam.endpoint_pose(q)[0])

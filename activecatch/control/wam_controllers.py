@@ -422,8 +422,16 @@ def _damped_jjt(J: np.ndarray, singular_threshold: float) -> np.ndarray:
     """J J^T + mu^2 1, mu = 0 unless the smallest singular value of J is
     below the threshold (damped least squares near a singularity, as wam_ik)."""
     JJ = J @ J.T
-    s2 = float(np.linalg.eigvalsh(JJ)[0])
     t2 = singular_threshold * singular_threshold
+    # the smallest eigenvalue of the SPD 3 x 3 J J^T is at least 4 det / trace^2
+    # (l1 = det / (l2 l3) and l2 l3 <= (trace / 2)^2): far from a singularity that
+    # settles it without the eigen-solver (with a margin for rounding)
+    (a, b, c), (_, d, e), (_, _, f) = JJ.tolist()
+    det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+    tr = a + d + f
+    if 4.0 * det >= 1.01 * t2 * tr * tr:
+        return JJ
+    s2 = float(np.linalg.eigvalsh(JJ)[0])
     if s2 < t2:
         JJ[np.diag_indices(3)] += t2 - max(s2, 0.0)
     return JJ
@@ -495,6 +503,7 @@ class CartesianJointMapper:
         self._qdd = np.zeros(4)
         self._t: float | None = None
         self._options = options
+        self._last: tuple[bytes, JointDesired] | None = None
 
     def update(self, t, p_d, v_d, a_d, q_now=None) -> JointDesired:
         t = _time(t)
@@ -502,6 +511,16 @@ class CartesianJointMapper:
         if dt < 0.0:
             raise ValueError(f"time went backwards: {t} < {self._t}")
         seed = self._q + dt * self._qd + 0.5 * dt * dt * self._qdd
-        out = cartesian_to_joint_desired(self._q if q_now is None else q_now, p_d, v_d, a_d, seed, **self._options)
+        q_ref = self._q if q_now is None else q_now
+        # cartesian_to_joint_desired is a pure function of its inputs: a set point held
+        # still (the arm waiting at home, most of a toss) gives the same inputs every
+        # tick, so the last answer is reused (copied) when they are bit for bit the same
+        key = b"".join(np.asarray(x, dtype=float).tobytes() for x in (q_ref, seed, p_d, v_d, a_d))
+        if self._last is not None and self._last[0] == key:
+            o = self._last[1]
+            out = JointDesired(o.q.copy(), o.qd.copy(), o.qdd.copy(), o.success, o.error)
+        else:
+            out = cartesian_to_joint_desired(q_ref, p_d, v_d, a_d, seed, **self._options)
+            self._last = (key, JointDesired(out.q.copy(), out.qd.copy(), out.qdd.copy(), out.success, out.error))
         self._q, self._qd, self._qdd, self._t = out.q, out.qd, out.qdd, t
         return out

@@ -71,8 +71,21 @@ def endpoint_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def endpoint(q: np.ndarray) -> np.ndarray:
-    """End point position in the WAM base frame (m)."""
-    return endpoint_pose(q)[0]
+    """End point position in the WAM base frame (m). Recent answers are kept: while
+    the arm waits its quantised encoders read the same few joint vectors tick after
+    tick (the arm's log asks at 200 Hz)."""
+    key = np.asarray(q, dtype=float).tobytes()
+    p = _ENDPOINTS.get(key)
+    if p is not None:
+        return p.copy()
+    p = endpoint_pose(q)[0]
+    if len(_ENDPOINTS) >= 16:
+        _ENDPOINTS.clear()
+    _ENDPOINTS[key] = p.copy()
+    return p
+
+
+_ENDPOINTS: dict[bytes, np.ndarray] = {}
 
 
 def endpoint_jacobian(q: np.ndarray) -> np.ndarray:
