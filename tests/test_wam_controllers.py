@@ -355,3 +355,18 @@ def test_mapper_reuses_a_held_set_point_exactly():
     e1 = wam.endpoint(q)
     e1[:] = 0.0
     assert np.array_equal(wam.endpoint(q), wam.endpoint_pose(q)[0])
+
+
+def test_clip_is_numpys_bit_for_bit():
+    """control.checks.clip (the hot paths' np.clip) gives np.clip's bits, signed zeros
+    and NaN included."""
+    import itertools
+
+    from activecatch.control.checks import clip
+
+    vals = [-0.0, 0.0, 1.0, -1.0, np.nan, np.inf, -np.inf, 0.5, -0.5, 2.0, -2.0]
+    for x, lo, hi in itertools.product(vals, vals, vals):
+        if np.isnan(lo) or np.isnan(hi):
+            continue
+        a = np.clip(np.array([x]), np.array([lo]), np.array([hi]))
+        assert a.tobytes() == clip(np.array([x]), np.array([lo]), np.array([hi])).tobytes(), (x, lo, hi)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from activecatch.config import DEFAULT, TalonLimits
+from activecatch.control.checks import clip
 from activecatch.control.hold import TALON_HOLD_GAINS
 from activecatch.hw.interfaces import Hand
 
@@ -62,13 +63,13 @@ class TalonServo:
         dt = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
         speeds = np.array([self.limits.forearm_speed, self.limits.finger_speed, self.limits.finger_speed])
-        step = np.clip(self._target - self._set, -speeds * dt, speeds * dt)
+        step = clip(self._target - self._set, -speeds * dt, speeds * dt)
         self._set += step
         if self.device_servo:
             # the set point keeps slewing until the next update: give the servo that
             # rate and the set point of the coming period's middle
             period = dt if dt > 0 else 1.0 / DEFAULT.rates.eye_control_hz
-            rate = np.clip((self._target - self._set) / period, -speeds, speeds)
+            rate = clip((self._target - self._set) / period, -speeds, speeds)
             self.hand.command_servo(self._set + 0.5 * period * rate, rate, self.kp, self.kd)
             return np.zeros(3)
         s = self.hand.read()

@@ -361,7 +361,7 @@ class WamAdaptiveController:
             raise ValueError(f"time went backwards: {t} < {self._t_adapt}")
         if dt > 0.0 and self._scale > 0.0:
             a = self.a_hat - dt * self.gamma * (Y.T @ s)
-            np.clip(a, self.lo, self.hi, out=a)  # projection onto the box
+            np.minimum(np.maximum(a, self.lo, out=a), self.hi, out=a)  # projection onto the box (= np.clip)
             self.a_hat = a
         self._t_adapt = t
 
@@ -380,7 +380,7 @@ class WamAdaptiveController:
         t = _time(t)
         Y, ref = self.regressor(_state(q, qd, q_d, qd_d, qdd_d))
         self._integrate(t, Y, ref[2])
-        return np.clip(self._torque(Y, ref), -self.tau_max, self.tau_max)
+        return checks.clip(self._torque(Y, ref), -self.tau_max, self.tau_max)
 
     def lyapunov(self, q, qd, q_d, qd_d, a_true, H) -> float:
         """V of A.14 for the true parameters ``a_true`` and mass matrix ``H``,

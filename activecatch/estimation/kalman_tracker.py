@@ -78,6 +78,21 @@ class ConstantAccelerationKF:
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
         self.x_post, self.P_post = self.x.copy(), self.P.copy()
 
+    @classmethod
+    def trusted(cls, x: np.ndarray, P: np.ndarray, R: np.ndarray, q: np.ndarray) -> ConstantAccelerationKF:
+        """The same filter as ``ConstantAccelerationKF(x, P, R, q)`` without the checks,
+        for callers whose ``R`` and ``q`` are already checked (n,) arrays (the tracker
+        starts one per packet)."""
+        kf = cls.__new__(cls)
+        kf.x = np.array(x, dtype=float)
+        kf.P = np.array(P, dtype=float)
+        kf.R, kf.q = R, q
+        kf.F = np.eye(3)
+        kf.Q = np.zeros((kf.x.shape[0], 3, 3))
+        kf.x_prior, kf.P_prior = kf.x.copy(), kf.P.copy()
+        kf.x_post, kf.P_post = kf.x.copy(), kf.P.copy()
+        return kf
+
     def predict(self, dt: float) -> None:
         """x = F x, P = F P F^T + Q over ``dt`` seconds."""
         self.F = transition(dt)
@@ -154,6 +169,7 @@ class KalmanJointTracker(TrackerBase):
         super().__init__(n_joints, p.history_capacity, p.max_extrapolation_s,
                          p.nominal_delay_s, p.use_nominal_delay)
         self.params = p
+        self._Rq: tuple[np.ndarray, np.ndarray] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -198,7 +214,11 @@ class KalmanJointTracker(TrackerBase):
         return x, P
 
     def _filter(self, x: np.ndarray, P: np.ndarray) -> ConstantAccelerationKF:
-        return ConstantAccelerationKF(x, P, self.params.sigma_z**2, self.params.jerk_psd)
+        if self._Rq is None:  # checked once (the first filter), then reused read-only
+            kf = ConstantAccelerationKF(x, P, self.params.sigma_z**2, self.params.jerk_psd)
+            self._Rq = (kf.R, kf.q)
+            return kf
+        return ConstantAccelerationKF.trusted(x, P, *self._Rq)
 
     def measure(self, t_capture: float, t_arrival: float, offset: np.ndarray | None) -> bool:
         """Apply a packet at its capture time (replaying later ones if it is late)."""
