@@ -176,6 +176,9 @@ def test_closed_form_rays_give_mujocos_answers(twin, monkeypatch):
     calls = []
     real = geom_rays.ray_geom
     monkeypatch.setattr(geom_rays, "ray_geom", lambda *a, **k: calls.append(1) or real(*a, **k))
+    covered = []
+    real_covers = FastCameras._covers
+    monkeypatch.setattr(FastCameras, "_covers", lambda *a: covered.append(real_covers(*a)) or covered[-1])
     n_hidden = 0
     scenes = []
     for seed in range(1, 7):
@@ -186,6 +189,11 @@ def test_closed_form_rays_give_mujocos_answers(twin, monkeypatch):
             mujoco.mj_forward(tw.model, tw.data)
             _place(tw, tw.ball_position())
             scenes.append(tw.data)
+    # behind the torso and the head: wholly hidden, the covering-sphere shortcut
+    for p in ([2.45, -0.06, 0.95], [2.45, 0.0, 1.1], [2.45, 0.06, 1.25], [2.4, 0.0, 1.62], [2.3, 0.1, 1.0]):
+        tw = Twin()
+        _place(tw, p, look=[2.2, 0.0, 1.1])
+        scenes.append(tw.data)
     _talon_scene(twin)
     scenes.append(twin.data)
     for data in scenes:
@@ -195,7 +203,7 @@ def test_closed_form_rays_give_mujocos_answers(twin, monkeypatch):
             assert all(np.array_equal(a, b) for a, b in zip(seen, rays.object_pixels(data, k, "ball_geom")))
             n_hidden += full - len(seen[0])
             assert fast.analyse(data, k) == rays.analyse(data, k)
-    assert n_hidden > 1000 and calls  # the closed-form tests really ran, and hid pixels
+    assert n_hidden > 1000 and calls and any(covered)  # the closed-form tests really ran, and hid pixels
 
 
 def test_lighting_moves_the_centroid_and_gain_is_seeded(twin):

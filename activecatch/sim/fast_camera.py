@@ -79,8 +79,15 @@ from (t u, t v, t, 1), and a second one the three channels already scaled to the
 bins (floor(clip(col) * 255 / 2^s + 0.5 / 2^s) is the 8-bit value shifted right by s).
 Occlusion rays and shadow rays are only cast when a conservative clearance test
 (``_clear``: bounding spheres off the segment, else a separating face of the geom's box,
-the faces of geoms welded to the world cached per light and camera) cannot rule every
-drawn geom out; then the rays are exactly those of the per-pixel model above. Objects
+capsules and cylinders by their axis segment, the faces of geoms welded to the world
+cached per light and camera) cannot rule every drawn geom out; then the rays are exactly
+those of the per-pixel model above, tested in closed form (``sim.geom_rays``, MuJoCo's own
+formulas) against only the geoms left in the way instead of ``mj_multiRay`` against the
+whole scene (``closed_form_rays``; the same hidden and shadowed pixels, tested against
+``mj_multiRay``). Occlusion is decided on the whole footprint before any lighting, so
+hidden pixels cost no lighting or shadow rays, and a candidate holding a sphere that
+covers the object's whole view cone in front of it (the ball behind the thrower's torso,
+about a third of the fields of a toss) hides it with no rays at all. Objects
 outside the window's view pyramid are dropped before any per-pixel work, and a keyed set
 that is one 8-connected run per row (the ball, whole or cut by a lighting edge) is
 measured in closed form (``_single_blob``); anything else goes through ``find_blobs``.
@@ -722,20 +729,31 @@ class FastCameras:
             # the rays against the candidates alone: a pixel is hidden when one of them is
             # met nearer than the object (any other geom was ruled out above, and the
             # object itself is met at t, so MuJoCo's nearest-geom answer is the same)
+            # a candidate that holds a sphere covering the object's whole view cone, all
+            # of it nearer than the object, hides every pixel: no rays needed
+            beta = math.asin(min(1.0, rho_t / dC))
+            for j, _ in regions:
+                if self._covers(data, int(gid[j]), O, u, beta, dC - rho_t):
+                    return np.ones(len(pix_r), bool)
             hidden = np.zeros(len(pix_r), bool)
+            n_hidden = 0
             for j, reg in regions:
+                # only pixels no earlier candidate has hidden (the answer is an "or")
                 if reg is None:
-                    sel = np.arange(len(pix_r))
+                    sel = np.flatnonzero(~hidden) if n_hidden else np.arange(len(pix_r))
                 else:
                     rr0, rr1, cc0, cc1 = reg
-                    sel = np.flatnonzero((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1))
+                    sel = np.flatnonzero((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1) & ~hidden)
                     if len(sel) == 0:
                         continue
                 d_cam = np.stack([self._u[pix_c[sel]], self._v[pix_r[sel]], np.ones(len(sel))], axis=1)
                 g = int(gid[j])
                 x = geom_rays.ray_geom(m.geom_type[g], m.geom_size[g], data.geom_xpos[g], data.geom_xmat[g],
                                        O, d_cam @ R.T)
-                hidden[sel] |= (x >= 0) & (x < t[sel] - 1e-7)
+                hidden[sel] = (x >= 0) & (x < t[sel] - 1e-7)
+                n_hidden = int(np.count_nonzero(hidden))
+                if n_hidden == len(pix_r):
+                    break
             return hidden
         region = np.zeros((r1 - r0, c1 - c0), bool)
         for _, reg in regions:
@@ -758,6 +776,40 @@ class FastCameras:
         hidden = np.zeros(len(pix_r), bool)
         hidden[sel] = (hit_id >= 0) & (hit_id != obj.geom) & (dist < t[sel] - 1e-7)
         return hidden
+
+    def _covers(self, data, g: int, O: np.ndarray, u: np.ndarray, beta: float, d_near: float) -> bool:
+        """True when geom ``g`` (a sphere, capsule or cylinder) holds a sphere that covers
+        the cone from O along unit ``u`` of half-angle ``beta`` (the object's view cone)
+        and lies wholly nearer to O than ``d_near`` (the object's nearest point): every
+        pixel ray through the object then meets ``g`` first. Margins of 1e-9 (relative)
+        keep it conservative under rounding."""
+        kind = self._geom_kind[g]
+        size = self.model.geom_size[g]
+        pos = data.geom_xpos[g]
+        if kind == _SPHERE:
+            X, r_s = pos, float(size[0])
+        elif kind in (_CAPSULE, _CYLINDER):
+            r, h = float(size[0]), float(size[1])
+            X_mat = data.geom_xmat[g]
+            z = np.array((X_mat[2], X_mat[5], X_mat[8]))
+            # the axis point closest to the line of sight O + s u
+            w = pos - O
+            zu = float(z @ u)
+            den = 1.0 - zu * zu
+            s_ax = 0.0 if den < 1e-12 else float((zu * (w @ u) - (w @ z)) / den)
+            s_ax = min(max(s_ax, -h), h)
+            X = pos + s_ax * z
+            r_s = r if kind == _CAPSULE else min(r, h - abs(s_ax))
+            if r_s <= 0.0:
+                return False
+        else:
+            return False
+        v = X - O
+        dX = math.sqrt(float(v @ v))
+        if dX <= r_s or dX + r_s >= d_near * (1.0 - 1e-9):
+            return False  # around the focal point, or not wholly in front
+        cos_ang = min(1.0, max(-1.0, float(v @ u) / dX))
+        return math.acos(cos_ang) + beta <= math.asin(r_s / dX) * (1.0 - 1e-9) - 1e-12
 
     # --- fast sphere path (module docstring, "Speed") -----------------------------------
 
@@ -973,6 +1025,16 @@ class FastCameras:
         np.multiply(t, u, out=P4[0])
         np.multiply(t, v[:, None], out=P4[1])
         P4[3] = 1.0
+        # occlusion first, on the whole footprint: hidden pixels need no lighting and no
+        # shadow rays (the answer per pixel is the same as testing the keyed ones after),
+        # and a ball wholly behind the thrower costs no lighting at all
+        if not self._clear(data, O, C_w, self._occ_pre[k][obj.geom], ('cam', k)):
+            rr, cc = np.nonzero(hit)
+            hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0)
+            if hidden is not None and hidden.any():
+                if hidden.all():
+                    return None  # nothing of it can key
+                hit[rr[hidden], cc[hidden]] = False
         # lights at the object's centre (world frame), as _colour
         L = self._lights
         xl = np.asarray(data.light_xpos)
@@ -1058,12 +1120,6 @@ class FastCameras:
         np.maximum(Q, 0.0, out=Q)
         code = self._lut.take((self._q_w @ Q).astype(np.intp)).reshape(h, w)
         code *= hit
-        if not self._clear(data, O, C_w, self._occ_pre[k][obj.geom], ('cam', k)):
-            rr, cc = np.nonzero(code)
-            if len(rr):
-                hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0)
-                if hidden is not None:
-                    code[rr[hidden], cc[hidden]] = 0
         return box, code
 
     def _keyed_general(self, data, k: int, obj: _Object, O, R, gain: float):
