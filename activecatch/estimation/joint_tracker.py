@@ -204,12 +204,14 @@ class TrackerBase:
         if len(path) != 3:
             raise ValueError("path prediction must return (q, qd, qdd)")
         w = self._path_weight
+        w1 = 1.0 - w
         out = []
         for a, b in zip(own, path):
             b = np.asarray(b, dtype=float)
-            if b.shape != (self.n_joints,) or not np.all(np.isfinite(b)):
+            # math.isfinite over a few floats is cheaper than np.isfinite (400 Hz, both eyes)
+            if b.shape != (self.n_joints,) or not all(map(math.isfinite, b.tolist())):
                 raise ValueError(f"path prediction must return finite arrays of shape ({self.n_joints},)")
-            out.append((1.0 - w) * a + w * b)
+            out.append(w1 * a + w * b)
         return out[0], out[1], out[2]
 
     # -- helpers for subclasses --------------------------------------------

@@ -357,6 +357,8 @@ class FastCameras:
         # per camera: occluders other than the camera's own body (inside the near plane)
         occ_body = np.asarray(model.geom_bodyid, int)[self._occluders]
         self._occ_idx = [np.flatnonzero(occ_body != b) for b in self._cam_body]
+        self._occ_pos = np.full(model.ngeom, -1, np.intp)  # geom id -> index in _occluders
+        self._occ_pos[self._occluders] = np.arange(len(self._occluders))
         self._geom_kind = [int(x) for x in model.geom_type]
         # per geom: has a closed-form ray test (sim.geom_rays)
         self._closed_form = np.isin(np.asarray(model.geom_type, int), list(geom_rays.SUPPORTED))
@@ -616,7 +618,7 @@ class FastCameras:
             n_lit += not (dist >= 0 and int(self._geomid[0]) != obj.geom and dist < 1.0 - 1e-6)
         return 1 if n_lit == 5 else (0 if n_lit == 0 else -1)
 
-    def _lit_pixels(self, data, obj: _Object, lpos: np.ndarray, pts_w: np.ndarray, key=None) -> np.ndarray:
+    def _lit_pixels(self, data, obj: _Object, lpos: np.ndarray, pts_w: np.ndarray, key=None, left=None) -> np.ndarray:
         """Per point: does the segment from the light reach it (or the object) unblocked?
 
         The model is ``mj_multiRay`` from the light (nearest geom other than the object,
@@ -630,8 +632,9 @@ class FastCameras:
         cand = None
         if self.params.closed_form_rays:
             gset = self._shadow_pre[obj.geom]
-            left = self._in_the_way(data, lpos, np.asarray(data.geom_xpos[obj.geom]), gset,
-                                    key if key is not None else ("light at", tuple(lpos.tolist())))
+            if left is None:  # (``left``: the caller's _in_the_way for this light and object)
+                left = self._in_the_way(data, lpos, np.asarray(data.geom_xpos[obj.geom]), gset,
+                                        key if key is not None else ("light at", tuple(lpos.tolist())))
             if left is not None:
                 gids = gset["gid"][left]
                 if self._closed_form[gids].all():
@@ -654,36 +657,48 @@ class FastCameras:
                            math.inf)
         return ~((gid >= 0) & (gid != obj.geom) & (dist < 1.0 - 1e-6))
 
-    def _occlusion(self, data, k: int, obj: _Object, O, R, c, box, t, pix_r, pix_c):
-        """Boolean per keyed pixel: hidden behind another geom (rays only where needed)."""
+    def _occlusion(self, data, k: int, obj: _Object, O, R, c, box, t, pix_r, pix_c, cand_gids=None):
+        """Boolean per keyed pixel: hidden behind another geom (rays only where needed).
+        ``cand_gids``: the geoms that can be in the way, already found by a conservative
+        test (``_in_the_way`` from the focal point); None: found here (step 1)."""
         m = self.model
         rho_t = float(m.geom_rbound[obj.geom])
         dC = float(np.linalg.norm(c))
         if dC <= rho_t:
             return None
-        idx = self._occ_idx[k]
-        gid = self._occluders[idx]
         C_w = O + R @ c
         u = (C_w - O) / dC
-        # 1. bounding spheres (planes: infinite) outside the cone from the focal point to the object
-        xpos = np.asarray(data.geom_xpos)[gid]
-        to_g = xpos - O
-        dg = np.sqrt((to_g * to_g).sum(1))
-        rb = self._rb_inf[idx]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cos_ang = (to_g @ u) / dg
-            reach = math.asin(min(1.0, rho_t / dC)) + np.arcsin(np.minimum(rb / dg, 1.0))
-            cand = (dg <= rb) | ((cos_ang >= np.cos(np.minimum(reach, math.pi))) & (dg - rb < dC + rho_t))
-        cand &= gid != obj.geom
-        if not cand.any():
-            return None
-        sub = np.flatnonzero(cand)
-        idx, gid = idx[sub], gid[sub]
+        if cand_gids is None:
+            idx = self._occ_idx[k]
+            gid = self._occluders[idx]
+            # 1. bounding spheres (planes: infinite) outside the cone from the focal point to the object
+            xpos = np.asarray(data.geom_xpos)[gid]
+            to_g = xpos - O
+            dg = np.sqrt((to_g * to_g).sum(1))
+            rb = self._rb_inf[idx]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cos_ang = (to_g @ u) / dg
+                reach = math.asin(min(1.0, rho_t / dC)) + np.arcsin(np.minimum(rb / dg, 1.0))
+                cand = (dg <= rb) | ((cos_ang >= np.cos(np.minimum(reach, math.pi))) & (dg - rb < dC + rho_t))
+            cand &= gid != obj.geom
+            if not cand.any():
+                return None
+            sub = np.flatnonzero(cand)
+            idx, gid = idx[sub], gid[sub]
+            xpos, dg, rb = xpos[sub], dg[sub], rb[sub]
+        else:
+            if len(cand_gids) == 0:
+                return None
+            gid = np.asarray(cand_gids, np.intp)
+            idx = self._occ_pos[gid]
+            xpos = np.asarray(data.geom_xpos)[gid]
+            to_g = xpos - O
+            dg = np.sqrt((to_g * to_g).sum(1))
+            rb = self._rb_inf[idx]
         xmat = np.asarray(data.geom_xmat)[gid].reshape(-1, 3, 3)
-        centre = xpos[sub] + np.einsum("nij,nj->ni", xmat, self._aabb_c[idx])
+        centre = xpos + np.einsum("nij,nj->ni", xmat, self._aabb_c[idx])
         half = self._aabb_h[idx]
-        rb = rb[sub]
-        inside = dg[sub] <= rb
+        inside = dg <= rb
         # 2. a face plane of the geom's box with both the focal point and the object outside it
         Ol = np.einsum("nji,nj->ni", xmat, O - centre)
         Cl = np.einsum("nji,nj->ni", xmat, C_w - centre)
@@ -1028,9 +1043,12 @@ class FastCameras:
         # occlusion first, on the whole footprint: hidden pixels need no lighting and no
         # shadow rays (the answer per pixel is the same as testing the keyed ones after),
         # and a ball wholly behind the thrower costs no lighting at all
-        if not self._clear(data, O, C_w, self._occ_pre[k][obj.geom], ('cam', k)):
+        gset = self._occ_pre[k][obj.geom]
+        left = self._in_the_way(data, O, C_w, gset, ('cam', k))
+        if left is None or len(left):
             rr, cc = np.nonzero(hit)
-            hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0)
+            hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0,
+                                     None if left is None else gset["gid"][left])
             if hidden is not None and hidden.any():
                 if hidden.all():
                     return None  # nothing of it can key
@@ -1058,13 +1076,16 @@ class FastCameras:
             if not f[j] > 0:
                 continue
             i_l = int(self._active_lights[j])
-            if not self._l_dir[j] and self._clear(data, xl[j], C_w, self._shadow_pre[obj.geom], ('light', j)):
-                continue  # nothing between the light and the object: lit (state 1)
+            left = None
+            if not self._l_dir[j]:
+                left = self._in_the_way(data, xl[j], C_w, self._shadow_pre[obj.geom], ('light', j))
+                if left is not None and len(left) == 0:
+                    continue  # nothing between the light and the object: lit (state 1)
             state = self._shadow_state(data, obj, C_w, i_l)
             if state == 0:
                 f[j] = 0.0
             elif state < 0:  # one shadow ray per pixel, cast below
-                edge.append(j)
+                edge.append((j, left))
         on = np.flatnonzero(f > 0)
         n_on = len(on)
         f_on = f[on]
@@ -1093,13 +1114,13 @@ class FastCameras:
         E[i_one] = (0.0, 0.0, 0.0, 1.0)
         X = E @ P4.reshape(4, hw)  # n . direction per pixel, and the ones row
         np.maximum(X, 0.0, out=X)
-        for j in edge:
+        for j, left in edge:
             row = X[int(np.searchsorted(on, j))]
             # pixels facing away from the light are dark with or without its shadow
             need = np.flatnonzero(hit.ravel() & (row > 0.0))
             if len(need):
                 P_w = O + P4[:3].reshape(3, hw)[:, need].T @ R.T
-                row[need[~self._lit_pixels(data, obj, xl[j], P_w, ('light', j))]] = 0.0
+                row[need[~self._lit_pixels(data, obj, xl[j], P_w, ('light', j), left)]] = 0.0
         if use_spec:
             Y = X[i_spec:]
             _power_inplace(Y, 128.0 * obj.shininess)
