@@ -1,7 +1,14 @@
 """Campaign throughput on one core: simulated seconds per wall second of whole catches, per policy,
-and the ratio to bare MuJoCo stepping of the same scene; where a catch's time goes (cProfile).
+and the ratio to bare MuJoCo stepping of the same scene; where a catch's time goes.
 
-Run: .venv/bin/python benchmarks/bench_campaign.py [tosses]
+The per-block figures are wall time per simulated second, measured with perf_counter around
+each block (about 1 us per call of overhead): cProfile's per-call overhead inflates the
+Python-heavy blocks (eyes, arm) two to three times against the C-heavy ones (physics, rays), so
+its breakdown (``--cprofile``) only ranks functions within a block. "setup and loop" is the rest:
+building each toss (thrower, calibration, colour training, controllers), the catch loop, the
+observers and the grasp judge.
+
+Run: .venv/bin/python benchmarks/bench_campaign.py [tosses] [--cprofile]
 """
 
 from __future__ import annotations
@@ -16,10 +23,23 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from bench_twin import bare_physics  # noqa: E402
 
+from activecatch.behaviours.catching import Catcher  # noqa: E402
+from activecatch.behaviours.eyes import EyeSystem  # noqa: E402
 from activecatch.experiments.campaign import toss_seed  # noqa: E402
 from activecatch.experiments.catch import simulate_catch  # noqa: E402
+from activecatch.sim.twin import Twin  # noqa: E402
+from activecatch.sim.vision_link import TwinVisionLink  # noqa: E402
 
-#: the blocks a catch spends its time in, by function (file:function) as cProfile names them
+#: the blocks a catch spends its time in: (class, method) timed per call
+BLOCKS = {
+    "physics (Twin.advance)": (Twin, "advance"),
+    "400 Hz eye block": (EyeSystem, "update"),
+    "400 Hz hand block": (Catcher, "hand_update"),
+    "200 Hz arm block": (Catcher, "arm_update"),
+    "60 Hz fast camera path": (TwinVisionLink, "capture"),
+}
+
+#: the same blocks by file:function, for the cProfile breakdown
 PARTS = {
     "physics (mj_step via twin.advance)": ("twin.py", "advance"),
     "400 Hz eye block": ("eyes.py", "update"),
@@ -28,12 +48,48 @@ PARTS = {
 }
 
 
-def throughput(policy: str, tosses: int) -> float:
-    sim = 0.0
-    t0 = time.perf_counter()
-    for i in range(tosses):
-        sim += simulate_catch(toss_seed(0, i), policy, record=False).sim_seconds
-    return sim / (time.perf_counter() - t0)
+class BlockTimer:
+    """Wall time per block, by wrapping the blocks' methods (undone by ``close``)."""
+
+    def __init__(self) -> None:
+        self.seconds = dict.fromkeys(BLOCKS, 0.0)
+        self._saved = []
+        for label, (cls, name) in BLOCKS.items():
+            fn = getattr(cls, name)
+            self._saved.append((cls, name, fn))
+            setattr(cls, name, self._wrap(label, fn))
+
+    def _wrap(self, label, fn):
+        clock, seconds = time.perf_counter, self.seconds
+
+        def timed(*args, **kwargs):
+            t0 = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                seconds[label] += clock() - t0
+
+        return timed
+
+    def close(self) -> None:
+        for cls, name, fn in self._saved:
+            setattr(cls, name, fn)
+
+
+def throughput(policy: str, tosses: int) -> tuple[float, float, dict[str, float]]:
+    """(x real time, simulated s, wall s per block) of ``tosses`` catches."""
+    timer = BlockTimer()
+    try:
+        sim = 0.0
+        t0 = time.perf_counter()
+        for i in range(tosses):
+            sim += simulate_catch(toss_seed(0, i), policy, record=False).sim_seconds
+        wall = time.perf_counter() - t0
+    finally:
+        timer.close()
+    parts = dict(timer.seconds)
+    parts["setup and loop"] = wall - sum(timer.seconds.values())
+    return sim / wall, sim, parts
 
 
 def profile(policy: str) -> None:
@@ -44,18 +100,23 @@ def profile(policy: str) -> None:
     stats = pstats.Stats(prof).stats
     for label, (file, fn) in PARTS.items():
         cum = sum(v[3] for k, v in stats.items() if k[0].endswith(file) and k[2] == fn)
-        print(f"  {label:<38s} {1000 * cum / rec.sim_seconds:7.0f} ms per simulated s (profiled)")
+        print(f"    {label:<38s} {1000 * cum / rec.sim_seconds:7.0f} ms per simulated s (cProfile)")
 
 
-def main(tosses: int = 5) -> None:
+def main(tosses: int = 5, with_cprofile: bool = False) -> None:
     bare = max(bare_physics() for _ in range(2))
     print(f"bare MuJoCo stepping of the lab scene: {bare:6.1f} x real time")
     simulate_catch(toss_seed(0, 0), "thesis", record=False)  # imports, caches
     for policy in ("thesis", "improved", "snatch"):
-        x = throughput(policy, tosses)
-        print(f"{policy:>8s}: {x:5.2f} x real time on one core ({tosses} tosses), {x / bare:.3f} of bare stepping")
-        profile(policy)
+        x, sim, parts = throughput(policy, tosses)
+        print(f"{policy:>8s}: {x:5.2f} x real time on one core ({tosses} tosses, {sim:.1f} simulated s), "
+              f"{x / bare:.3f} of bare stepping")
+        for label, s in parts.items():
+            print(f"    {label:<38s} {1000 * s / sim:7.0f} ms per simulated s")
+        if with_cprofile:
+            profile(policy)
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    main(int(args[0]) if args else 5, "--cprofile" in sys.argv)
