@@ -796,8 +796,8 @@ class FastCameras:
         """True when geom ``g`` (a sphere, capsule or cylinder) holds a sphere that covers
         the cone from O along unit ``u`` of half-angle ``beta`` (the object's view cone)
         and lies wholly nearer to O than ``d_near`` (the object's nearest point): every
-        pixel ray through the object then meets ``g`` first. Margins of 1e-9 (relative)
-        keep it conservative under rounding."""
+        pixel ray through the object then meets ``g`` first, by more than ``_occlusion``'s
+        1e-7 tolerance. Margins of 1e-9 (relative) keep it conservative under rounding."""
         kind = self._geom_kind[g]
         size = self.model.geom_size[g]
         pos = data.geom_xpos[g]
@@ -821,7 +821,9 @@ class FastCameras:
             return False
         v = X - O
         dX = math.sqrt(float(v @ v))
-        if dX <= r_s or dX + r_s >= d_near * (1.0 - 1e-9):
+        # wholly in front with room to spare: a pixel is hidden when the geom is met 1e-7
+        # (ray parameter, |d| < 1.2) before the object, so keep 1e-6 m between them
+        if dX <= r_s or dX + r_s >= d_near * (1.0 - 1e-9) - 1e-6:
             return False  # around the focal point, or not wholly in front
         cos_ang = min(1.0, max(-1.0, float(v @ u) / dX))
         return math.acos(cos_ang) + beta <= math.asin(r_s / dX) * (1.0 - 1e-9) - 1e-12
