@@ -741,15 +741,15 @@ class FastCameras:
         if not regions:
             return None
         if self.params.closed_form_rays and self._closed_form[gid[cj]].all():
-            # the rays against the candidates alone: a pixel is hidden when one of them is
-            # met nearer than the object (any other geom was ruled out above, and the
-            # object itself is met at t, so MuJoCo's nearest-geom answer is the same)
             # a candidate that holds a sphere covering the object's whole view cone, all
             # of it nearer than the object, hides every pixel: no rays needed
             beta = math.asin(min(1.0, rho_t / dC))
             for j, _ in regions:
                 if self._covers(data, int(gid[j]), O, u, beta, dC - rho_t):
                     return np.ones(len(pix_r), bool)
+            # the rays against the candidates alone: a pixel is hidden when one of them is
+            # met nearer than the object (any other geom was ruled out above, and the
+            # object itself is met at t, so MuJoCo's nearest-geom answer is the same)
             hidden = np.zeros(len(pix_r), bool)
             n_hidden = 0
             for j, reg in regions:
