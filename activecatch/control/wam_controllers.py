@@ -224,10 +224,19 @@ def reference_motion(n: int = 200, duration: float = 2.0, q0=(0.0, 0.4, 0.0, 1.6
 
 def default_gamma(kd=DEFAULT_KD, rate: float = DEFAULT_RATE, coulomb_eps: float = DEFAULT_COULOMB_EPS) -> np.ndarray:
     """Gamma of A.21 on ``reference_motion`` (the regressor at the desired
-    motion: q = q_d, qr = q_d)."""
-    q, qd, qdd = reference_motion()
-    Ys = np.array([controller_regressor(q[k], qd[k], qd[k], qdd[k], coulomb_eps=coulomb_eps) for k in range(len(q))])
-    return gamma_a21(Ys, kd, rate)
+    motion: q = q_d, qr = q_d). A pure function of its arguments: computed once
+    per (kd, rate, coulomb_eps) and copied out (every toss builds a controller)."""
+    key = (tuple(_gain(kd, "kd").tolist()), float(rate), float(coulomb_eps))
+    g = _DEFAULT_GAMMA.get(key)
+    if g is None:
+        q, qd, qdd = reference_motion()
+        Ys = np.array([controller_regressor(q[k], qd[k], qd[k], qdd[k], coulomb_eps=coulomb_eps)
+                       for k in range(len(q))])
+        g = _DEFAULT_GAMMA[key] = gamma_a21(Ys, kd, rate)
+    return g.copy()
+
+
+_DEFAULT_GAMMA: dict[tuple, np.ndarray] = {}
 
 
 class WamAdaptiveController:
@@ -352,7 +361,7 @@ class WamAdaptiveController:
             raise ValueError(f"time went backwards: {t} < {self._t_adapt}")
         if dt > 0.0 and self._scale > 0.0:
             a = self.a_hat - dt * self.gamma * (Y.T @ s)
-            np.clip(a, self.lo, self.hi, out=a)  # projection onto the box
+            np.minimum(np.maximum(a, self.lo, out=a), self.hi, out=a)  # projection onto the box (= np.clip)
             self.a_hat = a
         self._t_adapt = t
 
@@ -371,7 +380,7 @@ class WamAdaptiveController:
         t = _time(t)
         Y, ref = self.regressor(_state(q, qd, q_d, qd_d, qdd_d))
         self._integrate(t, Y, ref[2])
-        return np.clip(self._torque(Y, ref), -self.tau_max, self.tau_max)
+        return checks.clip(self._torque(Y, ref), -self.tau_max, self.tau_max)
 
     def lyapunov(self, q, qd, q_d, qd_d, a_true, H) -> float:
         """V of A.14 for the true parameters ``a_true`` and mass matrix ``H``,
@@ -413,8 +422,16 @@ def _damped_jjt(J: np.ndarray, singular_threshold: float) -> np.ndarray:
     """J J^T + mu^2 1, mu = 0 unless the smallest singular value of J is
     below the threshold (damped least squares near a singularity, as wam_ik)."""
     JJ = J @ J.T
-    s2 = float(np.linalg.eigvalsh(JJ)[0])
     t2 = singular_threshold * singular_threshold
+    # the smallest eigenvalue of the SPD 3 x 3 J J^T is at least 4 det / trace^2
+    # (l1 = det / (l2 l3) and l2 l3 <= (trace / 2)^2): far from a singularity that
+    # settles it without the eigen-solver (with a margin for rounding)
+    (a, b, c), (_, d, e), (_, _, f) = JJ.tolist()
+    det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d)
+    tr = a + d + f
+    if 4.0 * det >= 1.01 * t2 * tr * tr:
+        return JJ
+    s2 = float(np.linalg.eigvalsh(JJ)[0])
     if s2 < t2:
         JJ[np.diag_indices(3)] += t2 - max(s2, 0.0)
     return JJ
@@ -486,6 +503,7 @@ class CartesianJointMapper:
         self._qdd = np.zeros(4)
         self._t: float | None = None
         self._options = options
+        self._last: tuple[bytes, JointDesired] | None = None
 
     def update(self, t, p_d, v_d, a_d, q_now=None) -> JointDesired:
         t = _time(t)
@@ -493,6 +511,16 @@ class CartesianJointMapper:
         if dt < 0.0:
             raise ValueError(f"time went backwards: {t} < {self._t}")
         seed = self._q + dt * self._qd + 0.5 * dt * dt * self._qdd
-        out = cartesian_to_joint_desired(self._q if q_now is None else q_now, p_d, v_d, a_d, seed, **self._options)
+        q_ref = self._q if q_now is None else q_now
+        # cartesian_to_joint_desired is a pure function of its inputs: a set point held
+        # still (the arm waiting at home, most of a toss) gives the same inputs every
+        # tick, so the last answer is reused (copied) when they are bit for bit the same
+        key = b"".join(np.asarray(x, dtype=float).tobytes() for x in (q_ref, seed, p_d, v_d, a_d))
+        if self._last is not None and self._last[0] == key:
+            o = self._last[1]
+            out = JointDesired(o.q.copy(), o.qd.copy(), o.qdd.copy(), o.success, o.error)
+        else:
+            out = cartesian_to_joint_desired(q_ref, p_d, v_d, a_d, seed, **self._options)
+            self._last = (key, JointDesired(out.q.copy(), out.qd.copy(), out.qdd.copy(), out.success, out.error))
         self._q, self._qd, self._qdd, self._t = out.q, out.qd, out.qdd, t
         return out
