@@ -161,9 +161,11 @@ POLICIES: dict[str, CatchPolicy] = {
     # Then (seeds 200-259 and 300-399, 2026-12-13, session 3): a frozen point may drift into the 0.45 m margin
     # as far as the arm's 0.25 m safety cylinder instead of sending the arm home (42/60 -> 46/60 on 200-259),
     # and the held path's end point follows the fit (final_correction) with the path held from 0.3 s
-    # before the catch (133/160 against 122/160 for the 0.2 s hold without the correction)
+    # before the catch (133/160 against 122/160 for the 0.2 s hold without the correction); the forearm
+    # angle for the posture at the catch, turned until then (oracle 97/100 against 93/100 on 300-399)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
+                            forearm_posture="catch", forearm_until_catch=True,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
                                                      frozen_limits=WorkspaceLimits())),
 }
