@@ -67,3 +67,32 @@ def test_eyes_fall_back_to_their_own_track_where_the_fitted_path_cannot_be_aimed
     for cam in eyes.cameras:
         q, qd, _ = cam.tracker.reference(0.01)  # no exception: the tracker's own reference
         assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
+
+
+def test_forearm_posture_at_the_catch_follows_the_path_to_its_end():
+    """forearm_posture="catch": the posture the inverse kinematics reaches at the catch point."""
+    from activecatch.behaviours.catching import Calibration, Catcher
+    from activecatch.behaviours.eyes import EyeSystem
+    from activecatch.control.talon_servo import TalonServo
+    from activecatch.experiments.catch import make_arm_controller
+    from activecatch.kinematics import wam as wam_kin
+    from activecatch.planning.paths import CubicPath
+    from activecatch.planning.talon import closing_direction_wam, forearm_angle
+    from activecatch.sim.twin import WAM_HOME, Twin
+    from activecatch.sim.vision_link import TwinVisionLink
+
+    twin = Twin()
+    pol = policy("improved")
+    eyes = EyeSystem(twin.gimbals, TwinVisionLink(twin, "fast"), pol.eyes)
+    catcher = Catcher(twin.arm, twin.hand, eyes, Calibration(np.eye(3), np.zeros(3)), make_arm_controller(),
+                      TalonServo(twin.hand, device_servo=True), pol, WAM_HOME)
+    p_home = wam_kin.endpoint(WAM_HOME)
+    p_catch, v_catch = p_home + np.array([0.15, -0.2, 0.1]), np.array([1.5, -3.0, -2.0])
+    catcher._set_path(CubicPath.build(0.0, p_home, np.zeros(3), 0.4, p_catch, v_catch, alpha=0.5))
+    q_catch = catcher._posture_at(0.0, 0.4)
+    np.testing.assert_allclose(wam_kin.endpoint(q_catch), p_catch, atol=1e-6)
+    # the fingers close across the ball's path at that posture, not at the present one
+    c = closing_direction_wam(q_catch, forearm_angle(q_catch, v_catch))
+    assert abs(float(c @ v_catch)) < 1e-9
+    c_now = closing_direction_wam(q_catch, forearm_angle(WAM_HOME, v_catch))
+    assert abs(float(c_now @ v_catch)) > 0.1

@@ -127,6 +127,9 @@ class CatchPolicy:
     forearm_posture: str = "now"
     # keep turning the forearm after the close command (True) or hold it from then (False)
     forearm_until_catch: bool = False
+    # how far the fingers open while waiting, as a fraction of their ~70 deg (2.1.3); the
+    # close takes that fraction of the 0.33 s, so close_lead should too (not in the thesis)
+    finger_open_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if self.fit not in ("parabolic", "drag"):
@@ -137,9 +140,8 @@ class CatchPolicy:
             raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
         if self.forearm_posture not in ("now", "catch"):
             raise ValueError(f"forearm_posture must be 'now' or 'catch', got {self.forearm_posture!r}")
-        if self.final_correction and self.final_path_hold > self.close_lead:
-            # the correction aims at the frozen catch time, which the close command fixes
-            raise ValueError("final_correction needs final_path_hold <= close_lead")
+        if not 0.0 < self.finger_open_fraction <= 1.0:
+            raise ValueError("finger_open_fraction must lie in (0, 1]")
 
 
 #: A waiting pose for ``palm_swivel``: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
@@ -162,12 +164,16 @@ POLICIES: dict[str, CatchPolicy] = {
     # as far as the arm's 0.25 m safety cylinder instead of sending the arm home (42/60 -> 46/60 on 200-259),
     # and the held path's end point follows the fit (final_correction) with the path held from 0.3 s
     # before the catch (133/160 against 122/160 for the 0.2 s hold without the correction); the forearm
-    # angle for the posture at the catch, turned until then (oracle 97/100 against 93/100 on 300-399)
+    # angle for the posture at the catch, turned until then (oracle 97/100 against 93/100 on 300-399); the
+    # fingers wait half open (35 deg, the ball still clears them by ~3 cm a side), so the close takes
+    # 0.165 s, is commanded later, on a better fit, and a catch 0.2 s ahead is not too soon
+    # (257/300 against 243/300 on seeds 300-599)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
+                            finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
-                                                     frozen_limits=WorkspaceLimits())),
+                                                     frozen_limits=WorkspaceLimits(), min_lead=0.2)),
 }
 
 
@@ -261,6 +267,7 @@ class Catcher:
         self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit()
         self.planner = CatchPointPlanner(pol.planner)
         self.ik = CartesianJointMapper(self.q_home)
+        self.talon.open(pol.finger_open_fraction)
         self._q_d = self.q_home.copy()
         self.log = CatchLog()
         self.phase = "waiting"
@@ -351,6 +358,10 @@ class Catcher:
 
     def _plan_catch(self, t: float) -> None:
         pol = self.policy
+        if pol.final_correction and self.planner.frozen_time is None and self._path is not None \
+                and self._plan is not None and self._plan.t_catch <= t + pol.final_path_hold:
+            # once the path is held its end time is the catch time (final_correction)
+            self.planner.freeze(self._path.t2)
         plan = self.planner.plan(self._ball_path(), t, self.fit.t_first)
         self.log.plans.append((t, plan.t_catch, None if plan.p_catch is None else float(np.linalg.norm(plan.p_catch)),
                                plan.catchable))

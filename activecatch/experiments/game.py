@@ -69,7 +69,7 @@ def build_game(seed: int, policy: str = "improved", params: GameParams = GAME, c
     gravity = gravity_models(twin)
     errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
     gimbals = apply_feg_errors(twin, errors)
-    cal, cal_info = stack_calibration(twin, errors, streams["calibration"])
+    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation)
     link = TwinVisionLink(twin, "fast", seed=int(streams["vision"].integers(2**31)))
     f1, f2 = _geom_ids(twin.model, "talon_finger1"), _geom_ids(twin.model, "talon_finger2")
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
