@@ -218,7 +218,6 @@ class GameParams:
     #: eyes' check of the ball in the hand: triangulated within this of the end point
     #: (choose: ball radius + finger span + calibration error, ~3.3 residuals)
     verify_radius: float = 0.10
-    verify_looks: int = 2  # looks at the hand, the forearm turned a quarter turn between them
     #: fingers stopped above this angle hold something (rad, choose: empty they close to
     #: the squeeze target, -0.3 rad, control.talon_servo; round the 6.5 cm ball they
     #: stop near 0, measured in the twin)
@@ -230,7 +229,7 @@ class GameParams:
     wait_toss_margin: float = 1.0  # after the expected release
     catch_timeout: float = 4.0
     to_zero_timeout: float = 4.0
-    verify_timeout: float = 3.0
+    verify_timeout: float = 2.0
     throw_timeout: float = 5.0
     flight_timeout: float = 3.0
     floor_search_timeout: float = 70.0
@@ -874,8 +873,7 @@ class CatchGame:
             if q_aim is not None:
                 eyes.hold(q_aim)
             self._set_eyes(eyes.update)
-            ctx["veyes"], ctx["v_t_track"], ctx["v_pts"], ctx["v_q_aim"] = eyes, t + 0.3, [], q_aim
-            ctx["v_looks"] = 1
+            ctx["veyes"], ctx["v_t_track"], ctx["v_pts"] = eyes, t + 0.3, []
 
         def verify_poll(t):
             eyes = ctx["veyes"]
@@ -900,16 +898,6 @@ class CatchGame:
                     rec.floor_recovered = bool(ctx.get("picked"))
                     return "throw"
             rec.events.append((t, f"the eyes do not see the ball in the hand ({len(pts)} stereo samples)"))
-            if ctx["v_looks"] < P.verify_looks:
-                # the closed fingers can hide the ball from both eyes at some forearm angles:
-                # turn the forearm a quarter turn and look again before giving up on the hand
-                ctx["v_looks"] += 1
-                q_forearm = float(tw.hand.read().q[0])
-                self.talon.set_forearm(q_forearm - 0.5 * math.pi if q_forearm > 0.0 else q_forearm + 0.5 * math.pi)
-                if ctx["v_q_aim"] is not None:
-                    eyes.hold(ctx["v_q_aim"])
-                ctx["v_t_track"], ctx["v_pts"] = t + 0.4, []
-                return None
             return "settle"
 
         # toss it back -----------------------------------------------------------------------------
