@@ -39,6 +39,18 @@ VISION_DELAY_S = 0.035
 #: Angle subtended by one horizontal pixel, pixel_arc ~ 1/f (eq. 3.32).
 PIXEL_ARC_RAD = 1.0 / DEFAULT.camera.fx
 
+#: Longest coast on the constant-acceleration extrapolation without data (both trackers); after
+#: it the reference holds (zero velocity and acceleration, as for a still object,
+#: 3.4.2) and the next packet re-initialises. The trajectory generator integrates
+#: "between vision samples" (3.4.3): the estimate is t_d old and the longest normal
+#: gap between samples is one overrun, two fields (30 Hz, 2.3, 5.3.2), so normal
+#: extrapolation ends by t_d + 2 fields (0.068 s); one more field covers the
+#: latency's variation with image content (6.1). Longer means the object is not
+#: in view (hidden or lost): extrapolating on would carry the eyes away from where
+#: it was last seen (0.25 s, the first choice, sent a camera 0.1-0.15 rad off
+#: while the thrower's body hid the ball in the back-swing).
+COAST_LIMIT_S = VISION_DELAY_S + 3.0 / DEFAULT.rates.camera_hz
+
 PathFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Reference = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -291,17 +303,8 @@ class GeneralizedTrackerParams:
     nominal_delay_s: float = VISION_DELAY_S
     # True: ignore the packet's t_capture and use t_arrival - t_d, as the thesis did.
     use_nominal_delay: bool = False
-    # Longest coast on the constant-acceleration extrapolation without data; after
-    # it the reference holds (zero velocity and acceleration, as for a still object,
-    # 3.4.2) and the next packet re-initialises. The trajectory generator integrates
-    # "between vision samples" (3.4.3): the estimate is t_d old and the longest normal
-    # gap between samples is one overrun, two fields (30 Hz, 2.3, 5.3.2), so normal
-    # extrapolation ends by t_d + 2 fields (0.068 s); one more field covers the
-    # latency's variation with image content (6.1). Longer means the object is not
-    # in view (hidden or lost): extrapolating on would carry the eyes away from where
-    # it was last seen (0.25 s, the first choice, sent a camera 0.1-0.15 rad off
-    # while the thrower's body hid the ball in the back-swing).
-    coast_limit_s: float = VISION_DELAY_S + 3.0 / DEFAULT.rates.camera_hz
+    # Longest coast without data, then hold (COAST_LIMIT_S).
+    coast_limit_s: float = COAST_LIMIT_S
     # choose: eye history, 1024 samples (2.5 s at 400 Hz).
     history_capacity: int = 1024
     # choose: how far past the newest eye sample a capture time may fall (2 eye ticks).

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activecatch.estimation.joint_tracker import PIXEL_ARC_RAD, VISION_DELAY_S, Reference, TrackerBase
+from activecatch.estimation.joint_tracker import COAST_LIMIT_S, PIXEL_ARC_RAD, VISION_DELAY_S, Reference, TrackerBase
 
 
 def transition(dt: float) -> np.ndarray:
@@ -134,7 +134,7 @@ class KalmanTrackerParams:
     # Same meaning as for the generalized tracker.
     nominal_delay_s: float = VISION_DELAY_S
     use_nominal_delay: bool = False
-    coast_limit_s: float = 0.25
+    coast_limit_s: float = COAST_LIMIT_S  # the thesis tracker's: t_d + 3 fields (joint_tracker)
     history_capacity: int = 1024
     max_extrapolation_s: float = 0.005
 
