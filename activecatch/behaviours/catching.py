@@ -267,7 +267,8 @@ class Catcher:
         self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit()
         self.planner = CatchPointPlanner(pol.planner)
         self.ik = CartesianJointMapper(self.q_home)
-        self.talon.open(pol.finger_open_fraction)
+        if self.talon is not None:  # arm-only uses pass no Talon servo
+            self.talon.open(pol.finger_open_fraction)  # the waiting hand shape
         self._q_d = self.q_home.copy()
         self.log = CatchLog()
         self.phase = "waiting"
