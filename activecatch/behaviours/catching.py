@@ -136,8 +136,8 @@ class CatchPolicy:
             raise ValueError(f"fit must be 'parabolic' or 'drag', got {self.fit!r}")
         if self.path not in ("cubic", "filter"):
             raise ValueError(f"path must be 'cubic' or 'filter', got {self.path!r}")
-        if self.triangulation not in ("closed_form", "rays"):
-            raise ValueError(f"triangulation must be 'closed_form' or 'rays', got {self.triangulation!r}")
+        if self.triangulation not in stereo.TRIANGULATIONS:
+            raise ValueError(f"triangulation must be one of {stereo.TRIANGULATIONS}, got {self.triangulation!r}")
         if self.forearm_posture not in ("now", "catch"):
             raise ValueError(f"forearm_posture must be 'now' or 'catch', got {self.forearm_posture!r}")
         if not 0.0 < self.finger_open_fraction <= 1.0:
@@ -291,10 +291,7 @@ class Catcher:
 
     # ------------------------------------------------------------ measurement
     def _triangulate(self, q: np.ndarray) -> np.ndarray | None:
-        if self.policy.triangulation == "closed_form":
-            r = stereo.triangulate(q, self.half_baseline)
-        else:
-            r = stereo.triangulate_general(q, self.half_baseline, self.cal.mount_offsets)
+        r = stereo.triangulate_by(self.policy.triangulation, q, self.half_baseline, self.cal.mount_offsets)
         if not r.valid:
             return None
         return self.cal.R @ r.p + self.cal.t

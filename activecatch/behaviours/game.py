@@ -296,7 +296,7 @@ def eye_centres_world(room=DEFAULT.room) -> list[np.ndarray]:
     return [room.p_world_feg + room.R_world_feg @ gg.rotation_center(k, room.half_baseline) for k in (1, 2)]
 
 
-def _segment_distance(p, a, b) -> float:
+def _point_segment_distance(p, a, b) -> float:
     ab = b - a
     s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
     return float(np.linalg.norm(p - (a + s * ab)))
@@ -310,7 +310,7 @@ def sight_clearance(q_arm, p_world, room=DEFAULT.room, n: int = 12) -> float:
     b = room.wam_to_world(wam_kin.endpoint(np.asarray(q_arm, float)))
     s0 = min(0.15 / max(float(np.linalg.norm(b - a)), 1e-9), 1.0)
     pts = [a + (b - a) * (s0 + (1.0 - s0) * k / (n - 1)) for k in range(n)]
-    return min(_segment_distance(x, c, np.asarray(p_world, float)) for c in eye_centres_world(room) for x in pts)
+    return min(_point_segment_distance(x, c, np.asarray(p_world, float)) for c in eye_centres_world(room) for x in pts)
 
 
 def away_pose(points_world, params: "GameParams" = None, room=DEFAULT.room) -> np.ndarray:
@@ -676,8 +676,8 @@ class CatchGame:
         return q.q if q.valid else None
 
     def triangulate_wam(self, q_feg) -> np.ndarray | None:
-        r = stereo.triangulate_general(q_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets) \
-            if self.cal.mount_offsets is not None else stereo.triangulate(q_feg, DEFAULT.room.half_baseline)
+        # as the catcher and the calibration do (experiments.game.build_game)
+        r = stereo.triangulate_by(self.policy.triangulation, q_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets)
         return None if not r.valid else self.cal.R @ r.p + self.cal.t
 
     def feg_to_world(self, p_feg) -> np.ndarray:
@@ -987,12 +987,18 @@ class CatchGame:
             self.cue(t, "found it")
             return "to_pick"
 
-        def floor_poll(t):
+        def search_result(t, label):
+            """The floor search's result once it is done (logged), else None."""
             s = ctx["search"]
             if not s.done:
                 return None
-            res = s.result
-            rec.events.append((t, f"floor search: {res.status} {res.reason}".strip()))
+            rec.events.append((t, f"{label}: {s.result.status} {s.result.reason}".strip()))
+            return s.result
+
+        def floor_poll(t):
+            res = search_result(t, "floor search")
+            if res is None:
+                return None
             # "Obstructed" again after the arm moved away: the search's own answer (3.4.1), camera
             # A's line of sight met with the floor, is where the ball is
             if res.status == FOUND or (res.status == OBSTRUCTED and res.p_feg is not None and ctx["moved_away"]):
@@ -1016,11 +1022,9 @@ class CatchGame:
             ctx["search"] = self._search(self.outer_region, FLOOR)
 
         def outer_poll(t):
-            s = ctx["search"]
-            if not s.done:
+            res = search_result(t, "floor search beyond the reach")
+            if res is None:
                 return None
-            res = s.result
-            rec.events.append((t, f"floor search beyond the reach: {res.status} {res.reason}".strip()))
             if res.p_feg is not None and res.status in (FOUND, OBSTRUCTED):
                 return found_on_floor(t, res, "beyond the reach region")
             return m.fail(t, f"ball not found on the floor ({res.status}: {res.reason})")

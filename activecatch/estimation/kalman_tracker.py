@@ -62,21 +62,18 @@ class ConstantAccelerationKF:
     H = np.array([[1.0, 0.0, 0.0]])
 
     def __init__(self, x: np.ndarray, P: np.ndarray, R: np.ndarray, q: np.ndarray):
-        self.x = np.array(x, dtype=float)
-        n = self.x.shape[0]
-        if self.x.shape != (n, 3):
-            raise ValueError(f"x must have shape (n, 3), got {self.x.shape}")
-        self.P = np.array(P, dtype=float)
-        if self.P.shape != (n, 3, 3):
-            raise ValueError(f"P must have shape ({n}, 3, 3), got {self.P.shape}")
-        self.R = np.broadcast_to(np.asarray(R, dtype=float), (n,)).copy()
-        self.q = np.broadcast_to(np.asarray(q, dtype=float), (n,)).copy()
-        if not (np.all(self.R > 0.0) and np.all(self.q >= 0.0)):
+        x = np.array(x, dtype=float)
+        n = x.shape[0]
+        if x.shape != (n, 3):
+            raise ValueError(f"x must have shape (n, 3), got {x.shape}")
+        P = np.array(P, dtype=float)
+        if P.shape != (n, 3, 3):
+            raise ValueError(f"P must have shape ({n}, 3, 3), got {P.shape}")
+        R = np.broadcast_to(np.asarray(R, dtype=float), (n,)).copy()
+        q = np.broadcast_to(np.asarray(q, dtype=float), (n,)).copy()
+        if not (np.all(R > 0.0) and np.all(q >= 0.0)):
             raise ValueError("R must be > 0 and q >= 0")
-        self.F = np.eye(3)
-        self.Q = np.zeros((n, 3, 3))
-        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
-        self.x_post, self.P_post = self.x.copy(), self.P.copy()
+        self._start(x, P, R, q)
 
     @classmethod
     def trusted(cls, x: np.ndarray, P: np.ndarray, R: np.ndarray, q: np.ndarray) -> ConstantAccelerationKF:
@@ -84,14 +81,15 @@ class ConstantAccelerationKF:
         for callers whose ``R`` and ``q`` are already checked (n,) arrays (the tracker
         starts one per packet)."""
         kf = cls.__new__(cls)
-        kf.x = np.array(x, dtype=float)
-        kf.P = np.array(P, dtype=float)
-        kf.R, kf.q = R, q
-        kf.F = np.eye(3)
-        kf.Q = np.zeros((kf.x.shape[0], 3, 3))
-        kf.x_prior, kf.P_prior = kf.x.copy(), kf.P.copy()
-        kf.x_post, kf.P_post = kf.x.copy(), kf.P.copy()
+        kf._start(np.array(x, dtype=float), np.array(P, dtype=float), R, q)
         return kf
+
+    def _start(self, x: np.ndarray, P: np.ndarray, R: np.ndarray, q: np.ndarray) -> None:
+        self.x, self.P, self.R, self.q = x, P, R, q
+        self.F = np.eye(3)
+        self.Q = np.zeros((x.shape[0], 3, 3))
+        self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
+        self.x_post, self.P_post = self.x.copy(), self.P.copy()
 
     def predict(self, dt: float) -> None:
         """x = F x, P = F P F^T + Q over ``dt`` seconds."""

@@ -76,10 +76,7 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
             continue
         noise = rng.normal(0.0, centroid_noise_px, 4) * np.array([1 / cam.fy, 1 / cam.fx, 1 / cam.fy, 1 / cam.fx])
         q_rep = errors.reported_from_true(q_true.q + noise)
-        if triangulation == "rays":
-            r = stereo.triangulate_general(q_rep, room.half_baseline, offsets)
-        else:
-            r = stereo.triangulate(q_rep, room.half_baseline)
+        r = stereo.triangulate_by(triangulation, q_rep, room.half_baseline, offsets)
         if r.valid:
             feg_meas.append(r.p)
             wam_meas.append(p + rng.normal(0.0, wam_noise, 3))

@@ -520,3 +520,17 @@ def servo_exact(
     """
     d_body = gimbal.R_BODY_CAM @ gimbal.pixel_ray_cam(col, row, camera_model)
     return gimbal.angles_of_direction(gimbal.gimbal_rotation(tilt, pan) @ d_body)
+
+
+#: The stack's two triangulations: eqs. 3.20-3.22 ("closed_form") or the two rays through the
+#: known focal-point offsets ("rays", ``triangulate_general``).
+TRIANGULATIONS = ("closed_form", "rays")
+
+
+def triangulate_by(method: str, q_feg, half_baseline: float = HALF_BASELINE, mount_offsets=None) -> StereoPoint:
+    """FEG-frame point from the four joint angles by the named triangulation (``TRIANGULATIONS``)."""
+    if method == "closed_form":
+        return triangulate(q_feg, half_baseline)
+    if method == "rays":
+        return triangulate_general(q_feg, half_baseline, mount_offsets)
+    raise ValueError(f"triangulation must be one of {TRIANGULATIONS}, got {method!r}")
