@@ -50,16 +50,17 @@ def main() -> None:
     print(f"ParabolicFit.predict(100 t)  {1e6 * np.mean(pred_arr):8.1f} us mean")
     print(f"TossTrigger.update           {1e6 * np.mean(trig):8.1f} us mean")
 
-    for estimate_k in (False, True):
+    for tag, kw in (("DragFit", {}), ("DragFit(estimate_k=True)", {"estimate_k": True}),
+                    ("DragFit(estimate_lift=True)", {"estimate_lift": True})):
         upd, pred = [], []
         relin = 0
         for t, P in data:
-            fit = DragFit(estimate_k=estimate_k)
+            fit = DragFit(**kw)
             upd.append(per_call(fit.update, list(zip(t, P))))
             pred.append(per_call(fit.predict, [(t[-1] + 0.5,)] * 5))
             relin += fit.relinearizations
         upd = np.concatenate(upd)
-        tag = "DragFit(estimate_k=True) " if estimate_k else "DragFit                  "
+        tag = f"{tag:28s}"
         print(
             f"{tag}.update  {1e3 * upd.mean():6.3f} ms mean, {1e3 * np.percentile(upd, 99):6.3f} ms p99, "
             f"{1e3 * upd.max():6.3f} ms max; {relin / len(data):.1f} re-linearisations per {N}-point toss"

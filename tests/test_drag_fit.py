@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 from activecatch.config import BallModel
-from activecatch.estimation.drag_fit import DragFit, drag_constant, simulate_drag
+from activecatch.estimation.drag_fit import DragFit, drag_constant, lift_per_spin, simulate_drag
 from activecatch.estimation.parabolic import ParabolicFit
 
 K = drag_constant()
@@ -21,12 +21,13 @@ V0 = np.array([-1.928, -1.587, 2.335])
 DT = 1 / 60
 
 
-def exact_path(p0, v0, k, times):
-    """High-accuracy reference independent of the RK4 under test."""
+def exact_path(p0, v0, k, times, lift=(0.0, 0.0, 0.0)):
+    """High-accuracy reference independent of the RK4 under test (lift: b of b x v, 1/s)."""
+    b = np.asarray(lift, float)
 
     def f(_, y):
         v = y[3:]
-        return np.concatenate([v, -k * np.linalg.norm(v) * v - [0.0, 0.0, G]])
+        return np.concatenate([v, -k * np.linalg.norm(v) * v + np.cross(b, v) - [0.0, 0.0, G]])
 
     sol = solve_ivp(f, (0.0, times[-1]), np.concatenate([p0, v0]), t_eval=times, method="DOP853", rtol=1e-12, atol=1e-13)
     return sol.y[:3].T, sol.y[3:].T
@@ -204,7 +205,8 @@ def test_bad_input():
     assert fit.n_points == 1
     with pytest.raises(ValueError):
         fit.predict(np.zeros((2, 2)))
-    for kw in (dict(k=-0.1), dict(step=0.0), dict(min_points=1), dict(min_points_k=2)):
+    for kw in (dict(k=-0.1), dict(step=0.0), dict(min_points=1), dict(min_points_k=2), dict(min_points_lift=2),
+               dict(lift_prior_sd=0.0), dict(point_sd=-1.0), dict(relinearize_db=-1.0)):
         with pytest.raises(ValueError):
             DragFit(**kw)
 
@@ -266,3 +268,71 @@ def test_bad_information_is_refused_and_loses_nothing():
     with pytest.raises(ValueError):
         plain.update(0.1, P0 + 0.01, np.eye(3))  # no weights on the first point: none after
     assert plain.n_points == 1
+
+
+# a back-spin of ~15 rad/s about the horizontal axis across the throw (b = 3/8 rho V omega / m)
+LIFT = 15.0 * lift_per_spin() * np.cross(V0 / np.linalg.norm(V0), [0.0, 0.0, 1.0])
+
+
+def test_lift_per_spin_from_ball_model():
+    b = BallModel()
+    volume = 4.0 / 3.0 * math.pi * b.radius**3
+    assert lift_per_spin() == pytest.approx(0.375 * b.air_density * volume / b.mass, rel=1e-15)
+    assert lift_per_spin() == pytest.approx(1.14e-3, rel=1e-2)
+
+
+def test_simulate_drag_with_lift_against_exact_integration():
+    times = np.linspace(0.0, 0.9, 10)
+    P, V = simulate_drag(P0, V0, times, K, lift=LIFT)
+    Pe, Ve = exact_path(P0, V0, K, times, LIFT)
+    np.testing.assert_allclose(P, Pe, atol=1e-9)
+    np.testing.assert_allclose(V, Ve, atol=1e-9)
+    assert np.linalg.norm(P[-1] - exact_path(P0, V0, K, times)[0][-1]) > 0.005  # the lift moves the ball
+
+
+def test_lift_recovered_from_clean_data_and_ignored_without_estimate_lift():
+    t = np.arange(30) * DT
+    t_q = t[-1] + 0.4
+    Pe, _ = exact_path(P0, V0, K, np.append(t, t_q), LIFT)
+    # a vanishing prior: the lift as the data say
+    fit = DragFit(estimate_lift=True, point_sd=1e-7, min_points_lift=5)
+    for i, (ti, zi) in enumerate(zip(t, Pe[:-1])):
+        fit.update(ti, zi)
+        if i + 1 < 5:
+            assert np.all(fit.lift == 0.0)  # held at zero until enough points
+    np.testing.assert_allclose(fit.lift, LIFT, atol=1e-5)
+    np.testing.assert_allclose(fit.predict(t_q)[0], Pe[-1], atol=5e-5)  # linearised between re-linearisations
+    no_lift = feed(DragFit(), t, Pe[:-1])
+    assert np.all(no_lift.lift == 0.0)
+    assert np.linalg.norm(no_lift.predict(t_q)[0] - Pe[-1]) > 0.003
+
+
+def test_lift_fit_matches_nonlinear_least_squares_with_its_prior():
+    rng = np.random.default_rng(12)
+    t = np.arange(30) * DT
+    Pe, _ = exact_path(P0, V0, K, t, LIFT)
+    Z = Pe + rng.normal(0.0, 0.002, Pe.shape)
+    sd_point, sd_lift = 0.002, 0.02
+
+    def residual(x):
+        P, _ = simulate_drag(x[:3], x[3:6], t, K, lift=x[6:9])
+        return np.concatenate([((P - Z) / sd_point).ravel(), x[6:9] / sd_lift])
+
+    sol = least_squares(residual, np.concatenate([P0, V0, np.zeros(3)]) + 0.01, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    fit = feed(DragFit(estimate_lift=True, min_points_lift=3, point_sd=sd_point, lift_prior_sd=sd_lift,
+                       relinearize_dv=0.0, relinearize_db=0.0), t, Z)
+    p0, v0 = fit.initial_state
+    np.testing.assert_allclose(p0, sol.x[:3], atol=1e-8)
+    np.testing.assert_allclose(v0, sol.x[3:6], atol=1e-7)
+    np.testing.assert_allclose(fit.lift, sol.x[6:9], atol=1e-7)
+    # the prior matters here: without it the lift would sit elsewhere
+    assert np.linalg.norm(sol.x[6:9]) < np.linalg.norm(LIFT) + 0.05
+
+
+def test_lift_and_k_together_on_clean_data():
+    t = np.arange(40) * DT
+    Pe, _ = exact_path(P0, V0, 0.03, t, LIFT)
+    fit = feed(DragFit(k=0.02, estimate_k=True, estimate_lift=True, point_sd=1e-7, min_points_lift=10,
+                       relinearize_dv=0.0, relinearize_dk=0.0, relinearize_db=0.0), t, Pe)
+    assert fit.k == pytest.approx(0.03, rel=1e-4)
+    np.testing.assert_allclose(fit.lift, LIFT, atol=1e-4)

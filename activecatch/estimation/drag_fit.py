@@ -2,10 +2,11 @@
 
 Not in the thesis, which fits a parabola (4.2.2, B.1). Here the ball obeys
 
-    p'' = g - k |v| v,    k = rho C_d A / (2 m)      (BallModel in activecatch.config)
+    p'' = g - k |v| v + b x v,    k = rho C_d A / (2 m)      (BallModel in activecatch.config)
 
-with g = (0, 0, -9.81) m/s^2 in the WAM frame (z up). The unknowns are the
-ball's state at the first sample, x0 = (p0, v0), and optionally k. They are
+with g = (0, 0, -9.81) m/s^2 in the WAM frame (z up) and b the spinning ball's lift
+vector (1/s; zero unless estimated, see ``estimate_lift``). The unknowns are the
+ball's state at the first sample, x0 = (p0, v0), and optionally k and b. They are
 fitted to all samples by nonlinear least squares: with equal weights, like the
 parabolic fit, or each sample weighted by its information matrix (the inverse of
 its covariance, e.g. from the stereo geometry: ``geometry.stereo.point_covariance``),
@@ -15,7 +16,7 @@ How it stays under a millisecond per 60 Hz update:
 
 * Gauss-Newton about a reference x0_ref. The reference trajectory is
   integrated with a fixed-step RK4 of at most ``step`` s (2 ms), its
-  sensitivities dp/dv0 (3x3) and dp/dk (3) with the variational equations
+  sensitivities dp/dv0 (3x3), dp/dk (3) and dp/db (3x3) with the variational equations
   (one RK4 step per sample interval, see ``_advance``), and only forward by
   one sample interval per update. Positions are exactly linear in p0
   (dp/dp0 = I).
@@ -23,8 +24,9 @@ How it stays under a millisecond per 60 Hz update:
   running sums, O(1) per update (W_i = I without weights).
 * The fit is re-linearised (reference reset to the estimate, whole span
   re-integrated, one more Gauss-Newton pass) only when the estimate moves
-  from the reference by more than ``relinearize_dv`` (0.1 m/s) in v0 or
-  ``relinearize_dk`` (0.01 1/m) in k.
+  from the reference by more than ``relinearize_dv`` (0.1 m/s) in v0,
+  ``relinearize_dk`` (0.01 1/m) in k or ``relinearize_db`` (0.02 1/s) in b
+  (p is linear in b but for the b-v coupling, ~ (|b| t)^2).
   Drag is weak (k |v| t ~ 0.03 over a toss), so the curvature of p in v0 is
   ~ k t^2 ~ 0.006 m per (m/s)^2: a 0.1 m/s departure costs ~1e-4 m at
   most. Early re-linearisations (large steps) come while the span is short
@@ -50,7 +52,7 @@ import numpy as np
 from activecatch.config import GRAVITY, BallModel
 from activecatch.estimation.parabolic import ParabolicFit, check_sample
 
-__all__ = ["DragFit", "drag_constant", "simulate_drag"]
+__all__ = ["DragFit", "drag_constant", "lift_per_spin", "simulate_drag"]
 
 
 def drag_constant(ball: BallModel | None = None) -> float:
@@ -64,8 +66,8 @@ def _n_steps(span: float, step: float) -> int:
     return max(1, math.ceil(abs(span) / step - 1e-9))
 
 
-def _rk4_ball(p, v, duration: float, step: float, k: float, g: float):
-    """Fixed-step RK4 of p'' = (0,0,-g) - k|v|v over ``duration`` (s, may be negative).
+def _rk4_ball(p, v, duration: float, step: float, k: float, g: float, b: tuple = (0.0, 0.0, 0.0)):
+    """Fixed-step RK4 of p'' = (0,0,-g) - k|v|v + b x v over ``duration`` (s, may be negative).
 
     Plain floats: for a 6-state ODE this beats numpy's per-call overhead.
     Returns (p, v) as tuples.
@@ -75,19 +77,28 @@ def _rk4_ball(p, v, duration: float, step: float, k: float, g: float):
     h2, h6 = 0.5 * h, h / 6.0
     px, py, pz = p
     vx, vy, vz = v
+    bx, by, bz = b
     sqrt = math.sqrt
     for _ in range(n):
         s = sqrt(vx * vx + vy * vy + vz * vz)
-        a1x, a1y, a1z = -k * s * vx, -k * s * vy, -g - k * s * vz
+        a1x = -k * s * vx + by * vz - bz * vy
+        a1y = -k * s * vy + bz * vx - bx * vz
+        a1z = -g - k * s * vz + bx * vy - by * vx
         ux, uy, uz = vx + h2 * a1x, vy + h2 * a1y, vz + h2 * a1z
         s = sqrt(ux * ux + uy * uy + uz * uz)
-        a2x, a2y, a2z = -k * s * ux, -k * s * uy, -g - k * s * uz
+        a2x = -k * s * ux + by * uz - bz * uy
+        a2y = -k * s * uy + bz * ux - bx * uz
+        a2z = -g - k * s * uz + bx * uy - by * ux
         wx, wy, wz = vx + h2 * a2x, vy + h2 * a2y, vz + h2 * a2z
         s = sqrt(wx * wx + wy * wy + wz * wz)
-        a3x, a3y, a3z = -k * s * wx, -k * s * wy, -g - k * s * wz
+        a3x = -k * s * wx + by * wz - bz * wy
+        a3y = -k * s * wy + bz * wx - bx * wz
+        a3z = -g - k * s * wz + bx * wy - by * wx
         qx, qy, qz = vx + h * a3x, vy + h * a3y, vz + h * a3z
         s = sqrt(qx * qx + qy * qy + qz * qz)
-        a4x, a4y, a4z = -k * s * qx, -k * s * qy, -g - k * s * qz
+        a4x = -k * s * qx + by * qz - bz * qy
+        a4y = -k * s * qy + bz * qx - bx * qz
+        a4z = -g - k * s * qz + bx * qy - by * qx
         # position stages: k1 = v, k2 = u, k3 = w, k4 = q
         px += h6 * (vx + 2.0 * (ux + wx) + qx)
         py += h6 * (vy + 2.0 * (uy + wy) + qy)
@@ -99,23 +110,58 @@ def _rk4_ball(p, v, duration: float, step: float, k: float, g: float):
 
 
 def simulate_drag(
-    p0: np.ndarray, v0: np.ndarray, times: np.ndarray, k: float, *, step: float = 0.002, gravity: float = GRAVITY
+    p0: np.ndarray,
+    v0: np.ndarray,
+    times: np.ndarray,
+    k: float,
+    *,
+    lift: np.ndarray | None = None,
+    step: float = 0.002,
+    gravity: float = GRAVITY,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Positions and velocities (n, 3) at increasing ``times`` (s, time origin at the state
-    (p0, v0)) of a ball with drag constant ``k`` (1/m); fixed-step RK4."""
+    (p0, v0)) of a ball with drag constant ``k`` (1/m) and lift vector ``lift`` (1/s, the
+    acceleration b x v; None: no lift); fixed-step RK4."""
     times = np.asarray(times, dtype=float)
     if times.ndim != 1 or np.any(np.diff(times) < 0):
         raise ValueError("times must be a 1-D non-decreasing array")
+    b = (0.0, 0.0, 0.0) if lift is None else tuple(np.asarray(lift, float).reshape(3))
     p, v = tuple(np.asarray(p0, float)), tuple(np.asarray(v0, float))
     t_now = 0.0
     P = np.empty((times.size, 3))
     V = np.empty((times.size, 3))
     for i, t in enumerate(times):
         if t != t_now:
-            p, v = _rk4_ball(p, v, t - t_now, step, k, gravity)
+            p, v = _rk4_ball(p, v, t - t_now, step, k, gravity, b)
             t_now = t
         P[i], V[i] = p, v
     return P, V
+
+
+def lift_per_spin(ball: BallModel | None = None) -> float:
+    """|b| per rad/s of spin (1/(s rad/s)): b = C rho V omega / m with C = 3/8.
+
+    A spinning sphere's lift coefficient is C_L ~ r omega / v at the spins of a toss (spin
+    parameter below ~0.2; A. M. Nathan, "The effect of spin on the flight of a baseball",
+    Am. J. Phys. 76, 119 (2008)); F = 0.5 rho (pi r^2) C_L v^2 = (3/8) rho V omega v.
+    """
+    ball = BallModel() if ball is None else ball
+    volume = 4.0 / 3.0 * math.pi * ball.radius**3
+    return 0.375 * ball.air_density * volume / ball.mass
+
+
+def _cross_matrix(a) -> np.ndarray:
+    """[a]x, with [a]x c = a x c."""
+    ax, ay, az = a
+    return np.array([[0.0, -az, ay], [az, 0.0, -ax], [-ay, ax, 0.0]])
+
+
+# the fitted parameters x: p0 (0:3), v0 (3:6), k (6), lift b (7:10); positions are linear in p0,
+# so the sensitivities kept are those to the rest, s = x[3:10]
+_K = 6
+_LIFT = slice(7, 10)
+_NX = 10
+_NS = 7
 
 
 class DragFit:
@@ -132,6 +178,15 @@ class DragFit:
         linearised answer can sit ~1 mm (at 0.5 s ahead) from the fully converged
         one; ``relinearize_dv = relinearize_dk = 0`` gives the converged answer at
         a few ms per update. With k fixed the difference is ~2e-5 m.
+    estimate_lift:
+        Also estimate a spinning ball's lift, the acceleration b x v with a constant lift
+        vector b (1/s; b = C rho V omega / m, along the spin axis: ``lift_per_spin``), once
+        ``min_points_lift`` points exist. b is weakly observable (a 15 rad/s back-spin moves
+        a 0.5 s toss by ~1 cm) and its part along the velocity not at all, so it has a
+        zero-mean Gaussian prior of standard deviation ``lift_prior_sd`` per axis (default:
+        a 20 rad/s spin, ``20 * lift_per_spin()``). With equal weights the prior is scaled
+        by ``point_sd`` (m), the points' standard deviation per axis; with information
+        matrices it is used as it is. Spin decay over a toss (~1 %) is not modelled.
     step:
         Largest RK4 step (s).
     """
@@ -144,10 +199,15 @@ class DragFit:
         estimate_k: bool = False,
         min_points_k: int = 15,
         k_bounds: tuple[float, float] | None = None,
+        estimate_lift: bool = False,
+        min_points_lift: int = 15,
+        lift_prior_sd: float | None = None,
+        point_sd: float = 0.005,
         step: float = 0.002,
         min_points: int = 3,
         relinearize_dv: float = 0.1,
         relinearize_dk: float = 0.01,
+        relinearize_db: float = 0.02,
         max_iterations: int = 3,
     ) -> None:
         k = drag_constant() if k is None else float(k)
@@ -155,24 +215,34 @@ class DragFit:
             raise ValueError(f"drag constant k must be >= 0 (1/m), got {k}")
         if not (math.isfinite(step) and step > 0.0):
             raise ValueError(f"step must be a positive time in s, got {step}")
-        if not (relinearize_dv >= 0.0 and relinearize_dk >= 0.0):
+        if not (relinearize_dv >= 0.0 and relinearize_dk >= 0.0 and relinearize_db >= 0.0):
             raise ValueError("re-linearisation thresholds must be >= 0")
         if int(min_points) < 2:
             raise ValueError(f"min_points must be >= 2, got {min_points}")
-        if int(min_points_k) < int(min_points):
-            raise ValueError("min_points_k must be >= min_points")
+        if int(min_points_k) < int(min_points) or int(min_points_lift) < int(min_points):
+            raise ValueError("min_points_k and min_points_lift must be >= min_points")
         kb = (0.0, max(10.0 * k, 0.1)) if k_bounds is None else (float(k_bounds[0]), float(k_bounds[1]))
         if not (0.0 <= kb[0] <= kb[1] and math.isfinite(kb[1])):
             raise ValueError(f"k_bounds must satisfy 0 <= lower <= upper, got {k_bounds}")
+        lift_sd = 20.0 * lift_per_spin() if lift_prior_sd is None else float(lift_prior_sd)
+        if not (math.isfinite(lift_sd) and lift_sd > 0.0):
+            raise ValueError(f"lift_prior_sd must be a positive rate in 1/s, got {lift_prior_sd}")
+        if not (math.isfinite(point_sd) and point_sd > 0.0):
+            raise ValueError(f"point_sd must be a positive length in m, got {point_sd}")
         self.k_nominal = k
         self.gravity = float(gravity)
         self.estimate_k = bool(estimate_k)
         self.min_points_k = int(min_points_k)
         self.k_bounds = kb
+        self.estimate_lift = bool(estimate_lift)
+        self.min_points_lift = int(min_points_lift)
+        self.lift_prior_sd = lift_sd
+        self.point_sd = float(point_sd)
         self.step = float(step)
         self.min_points = int(min_points)
         self.relinearize_dv = float(relinearize_dv)
         self.relinearize_dk = float(relinearize_dk)
+        self.relinearize_db = float(relinearize_db)
         self.max_iterations = int(max_iterations)
         self.parabolic = ParabolicFit(gravity=gravity)
         self.reset()
@@ -185,15 +255,15 @@ class DragFit:
         self._w: list[np.ndarray | None] = []  # each sample's information matrix (None: I)
         self._t0: float | None = None
         self._t_last: float | None = None
-        self._ref: np.ndarray | None = None  # (p0, v0, k) of the reference, 7
-        # reference state at the last sample and its sensitivities d(p, v)/d(v0, k), (3, 4)
+        self._ref: np.ndarray | None = None  # x of the reference, (10,)
+        # reference state at the last sample and its sensitivities d(p, v)/d(v0, k, b), (3, 7)
         self._ps: tuple = (0.0, 0.0, 0.0)
         self._vs: tuple = (0.0, 0.0, 0.0)
-        self._Pw = np.zeros((3, 4))
-        self._W = np.zeros((3, 4))
-        self._A = np.zeros((7, 7))
-        self._b = np.zeros(7)
-        self._delta = np.zeros(7)
+        self._Pw = np.zeros((3, _NS))
+        self._W = np.zeros((3, _NS))
+        self._A = np.zeros((_NX, _NX))
+        self._rhs = np.zeros(_NX)
+        self._delta = np.zeros(_NX)
         self.relinearizations = 0
         self._ahead: list[tuple[tuple, tuple]] = []  # the estimate's flight at t_last + i*step
 
@@ -214,7 +284,14 @@ class DragFit:
         """Current drag constant (1/m): the nominal one unless estimated."""
         if self._ref is None:
             return self.k_nominal
-        return float(self._ref[6] + self._delta[6])
+        return float(self._ref[_K] + self._delta[_K])
+
+    @property
+    def lift(self) -> np.ndarray:
+        """Current lift vector b (1/s, WAM frame; the lift acceleration is b x v): zero unless estimated."""
+        if self._ref is None:
+            return np.zeros(3)
+        return self._ref[_LIFT] + self._delta[_LIFT]
 
     @property
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -227,16 +304,21 @@ class DragFit:
         return x[0:3].copy(), x[3:6].copy()
 
     # ------------------------------------------------------- reference model
-    def _jac(self, v: tuple, k: float) -> tuple[np.ndarray, np.ndarray]:
-        """d(-k|v|v)/dv = -k (|v| I + v v^T/|v|) and d(-k|v|v)/dk = -|v| v."""
+    @staticmethod
+    def _jac(v: tuple, k: float, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """The acceleration's derivatives: d/dv = -k (|v| I + v v^T/|v|) + [b]x;
+        d/dk = -|v| v and d/db = -[v]x, as the (3, 4) forcing."""
         v = np.asarray(v)
         s = math.sqrt(v @ v)
-        J = -k * s * np.eye(3)
+        J = -k * s * np.eye(3) + _cross_matrix(b)
         if s > 0.0:
             J -= (k / s) * np.outer(v, v)
-        return J, -s * v
+        F = np.empty((3, 4))
+        F[:, 0] = -s * v
+        F[:, 1:4] = -_cross_matrix(v)
+        return J, F
 
-    def _advance(self, duration: float, k: float) -> None:
+    def _advance(self, duration: float, x_ref: np.ndarray) -> None:
         """Move the reference (state and sensitivities) forward by ``duration`` s.
 
         The state takes fixed RK4 steps of at most ``step``. The sensitivities obey the
@@ -245,19 +327,20 @@ class DragFit:
         from the finely integrated state at its start, middle and end, is exact to
         ~(|A| dt)^5.
         """
+        k, b = float(x_ref[_K]), tuple(x_ref[_LIFT])
         p0, v0 = self._ps, self._vs
         half = 0.5 * duration
-        p_mid, v_mid = _rk4_ball(p0, v0, half, self.step, k, self.gravity)
-        p1, v1 = _rk4_ball(p_mid, v_mid, duration - half, self.step, k, self.gravity)
-        J1, F1 = self._jac(v0, k)
-        J2, F2 = self._jac(v_mid, k)
-        J4, F4 = self._jac(v1, k)
-        Pw, W = self._Pw, self._W  # (3, 4): d(p, v)/d(v0, k)
+        p_mid, v_mid = _rk4_ball(p0, v0, half, self.step, k, self.gravity, b)
+        p1, v1 = _rk4_ball(p_mid, v_mid, duration - half, self.step, k, self.gravity, b)
+        J1, F1 = self._jac(v0, k, b)
+        J2, F2 = self._jac(v_mid, k, b)
+        J4, F4 = self._jac(v1, k, b)
+        Pw, W = self._Pw, self._W  # (3, 7): d(p, v)/d(v0, k, b)
         h = duration
-        forcing = np.zeros((3, 4))
+        forcing = np.zeros((3, _NS))
 
         def f(J, F, W_):
-            forcing[:, 3] = F
+            forcing[:, 3:7] = F
             return J @ W_ + forcing
 
         kp1, kw1 = W, f(J1, F1, W)
@@ -272,51 +355,74 @@ class DragFit:
         self._ps, self._vs = p1, v1
 
     def _add_reference_point(self, i: int) -> None:
-        Phi = np.empty((3, 7))
+        Phi = np.empty((3, _NX))
         Phi[:, 0:3] = np.eye(3)
-        Phi[:, 3:7] = self._Pw
+        Phi[:, 3:_NX] = self._Pw
         r = self._z[i] - np.array(self._ps)
         W = self._w[i]
         PhiW = Phi.T if W is None else Phi.T @ W
         self._A += PhiW @ Phi
-        self._b += PhiW @ r
+        self._rhs += PhiW @ r
 
     def _build_reference(self, x_ref: np.ndarray) -> None:
         """Integrate the reference from tau = 0 through all samples; rebuild the sums."""
         self._ref = x_ref.copy()
-        self._delta = np.zeros(7)
+        self._delta = np.zeros(_NX)
         self._ps, self._vs = tuple(x_ref[0:3]), tuple(x_ref[3:6])
-        self._Pw = np.zeros((3, 4))
-        self._W = np.zeros((3, 4))
+        self._Pw = np.zeros((3, _NS))
+        self._W = np.zeros((3, _NS))
         self._W[:, 0:3] = np.eye(3)  # dv/dv0 at tau = 0
-        self._A = np.zeros((7, 7))
-        self._b = np.zeros(7)
+        self._A = np.zeros((_NX, _NX))
+        self._rhs = np.zeros(_NX)
         tau_prev = 0.0
         for i, tau in enumerate(self._tau):
             if tau != tau_prev:
-                self._advance(tau - tau_prev, float(x_ref[6]))
+                self._advance(tau - tau_prev, x_ref)
                 tau_prev = tau
             self._add_reference_point(i)
 
     def _solve_delta(self) -> np.ndarray:
-        """Gauss-Newton step about the reference (k fixed unless estimated and enough points)."""
-        A, b = self._A, self._b
-        free_k = self.estimate_k and self.n_points >= self.min_points_k
-        dk = 0.0  # k stays at the reference's value
-        if free_k:
+        """Gauss-Newton step about the reference.
+
+        The state is always free; k once estimated and enough points (clamped to
+        ``k_bounds`` by fixing it at the bound it crosses), the lift likewise, with its
+        prior added to the normal equations.
+        """
+        A, rhs = self._A, self._rhs
+        n = self.n_points
+        free = list(range(6))
+        if self.estimate_lift and n >= self.min_points_lift:
+            A = A.copy()
+            rhs = rhs.copy()
+            scale = 1.0 if self._w[0] is not None else self.point_sd**2
+            prior = scale / self.lift_prior_sd**2
+            A[_LIFT, _LIFT] += prior * np.eye(3)
+            rhs[_LIFT] -= prior * self._ref[_LIFT]  # the prior's mean is b = 0
+            free += [7, 8, 9]
+        d = np.zeros(_NX)
+
+        def solve(idx: list[int]) -> np.ndarray | None:
             try:
-                d = np.linalg.solve(A, b)
-            except np.linalg.LinAlgError:  # k unobservable from these points: keep it
-                d = None
-            if d is not None:
-                k_new = self._ref[6] + d[6]
+                return np.linalg.solve(A[np.ix_(idx, idx)], rhs[idx] - A[idx] @ d)
+            except np.linalg.LinAlgError:  # a parameter unobservable from these points
+                return None
+
+        if self.estimate_k and n >= self.min_points_k:
+            with_k = free + [_K]
+            d_free = solve(with_k)
+            if d_free is not None:
+                k_new = self._ref[_K] + d_free[-1]
                 lo, hi = self.k_bounds
                 if lo <= k_new <= hi:
+                    d[with_k] = d_free
                     return d
-                dk = min(max(k_new, lo), hi) - self._ref[6]
-        d = np.zeros(7)
-        d[6] = dk
-        d[:6] = np.linalg.solve(A[:6, :6], b[:6] - A[:6, 6] * dk)
+                d[_K] = min(max(k_new, lo), hi) - self._ref[_K]
+        d_free = solve(free)
+        if d_free is None:  # keep the lift at its reference too
+            free = list(range(6))
+            d[_LIFT] = 0.0
+            d_free = np.linalg.solve(A[np.ix_(free, free)], rhs[free] - A[free] @ d)
+        d[free] = d_free
         return d
 
     # ----------------------------------------------------------------- update
@@ -326,9 +432,9 @@ class DragFit:
         nodes = self._ahead
         if not nodes:
             nodes.append(self._state_last())
-        k, h, g = self.k, self.step, self.gravity
+        k, b, h, g = self.k, tuple(self.lift), self.step, self.gravity
         while len(nodes) <= i:
-            nodes.append(_rk4_ball(*nodes[-1], h, h, k, g))
+            nodes.append(_rk4_ball(*nodes[-1], h, h, k, g, b))
         return nodes[i]
 
     def update(self, t: float, p_wam: np.ndarray, information: np.ndarray | None = None) -> None:
@@ -336,7 +442,8 @@ class DragFit:
 
         ``information``: the point's 3x3 information matrix (inverse covariance, 1/m^2, WAM
         frame; symmetric positive definite); None weights it as the identity. Only the
-        weights' ratios matter, so give every point one or none.
+        weights' ratios matter (but for the lift's prior, see the class), so give every
+        point one or none.
         """
         t, p = check_sample(t, p_wam, self._t_last)
         if self._w and (self._w[0] is None) != (information is None):
@@ -359,18 +466,19 @@ class DragFit:
         if n < self.min_points:
             return
         if self._ref is None:
-            # Warm start from the parabolic fit's state at the first sample.
+            # Warm start from the parabolic fit's state at the first sample, without lift.
             C = self.parabolic.constants_about(self._t0)
-            self._build_reference(np.concatenate([C[:, 2], C[:, 1], [self.k_nominal]]))
+            self._build_reference(np.concatenate([C[:, 2], C[:, 1], [self.k_nominal], np.zeros(3)]))
         else:
-            self._advance(self._tau[-1] - self._tau[-2], float(self._ref[6]))
+            self._advance(self._tau[-1] - self._tau[-2], self._ref)
             self._add_reference_point(n - 1)
         for _ in range(self.max_iterations):
             d = self._solve_delta()
             self._delta = d
             dv = float(np.max(np.abs(d[3:6])))
-            dk = abs(float(d[6]))
-            if dv <= self.relinearize_dv and dk <= self.relinearize_dk:
+            dk = abs(float(d[_K]))
+            db = float(np.max(np.abs(d[_LIFT])))
+            if dv <= self.relinearize_dv and dk <= self.relinearize_dk and db <= self.relinearize_db:
                 break
             self._build_reference(self._ref + d)
             self.relinearizations += 1
@@ -380,8 +488,8 @@ class DragFit:
     def _state_last(self) -> tuple[tuple, tuple]:
         """Estimated (p, v) at the last sample: reference plus first-order correction."""
         d = self._delta
-        p = np.array(self._ps) + d[0:3] + self._Pw @ d[3:7]
-        v = np.array(self._vs) + self._W @ d[3:7]
+        p = np.array(self._ps) + d[0:3] + self._Pw @ d[3:_NX]
+        v = np.array(self._vs) + self._W @ d[3:_NX]
         return tuple(p), tuple(v)
 
     def predict(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -402,7 +510,7 @@ class DragFit:
         P = np.empty((flat.size, 3))
         V = np.empty((flat.size, 3))
         p_last, v_last = self._state_last()
-        k = self.k
+        k, b = self.k, tuple(self.lift)
         order = np.argsort(flat, kind="stable")
         t_last = self._t_last
         # ahead of the last sample: from the kept flight's node at or before t (one RK4 step
@@ -414,12 +522,12 @@ class DragFit:
             p, v = self._flight_ahead(n)
             rest = dt - n * h
             if rest > 0.0:
-                p, v = _rk4_ball(p, v, rest, h, k, self.gravity)
+                p, v = _rk4_ball(p, v, rest, h, k, self.gravity, b)
             P[i], V[i] = p, v
         p, v, t_now = p_last, v_last, t_last
         for i in order[flat[order] < t_last][::-1]:
             ti = float(flat[i])
-            p, v = _rk4_ball(p, v, ti - t_now, h, k, self.gravity)
+            p, v = _rk4_ball(p, v, ti - t_now, h, k, self.gravity, b)
             t_now = ti
             P[i], V[i] = p, v
         if t_arr.ndim == 0:
