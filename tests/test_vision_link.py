@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
 from activecatch.geometry.stereo import aim
 from activecatch.hw.interfaces import VisionLink
 from activecatch.sim.twin import Twin
-from activecatch.sim.vision_link import TwinVisionLink, train_ball_colour
+from activecatch.sim.fast_camera import FastCameras
+from activecatch.sim.vision_link import TrainingPose, TwinVisionLink, train_ball_colour, volume_training_poses
 from activecatch.vision import BoardParams
 
 FIELD = 1.0 / 60.0
@@ -153,3 +155,77 @@ def test_training_leaves_the_twin_alone():
     table = train_ball_colour(tw, rendered=False)
     assert np.array_equal(tw.data.qpos, qpos) and tw.data.time == time
     assert table.names == ("orange",) and table.histograms[0].in_bins.sum() > 50
+
+
+def _ball_view(tw: Twin, p_world) -> None:
+    """Hold the ball at ``p_world`` with both eyes on it."""
+    d = tw.data
+    qa = tw.ix.ball_qpos
+    d.qpos[qa : qa + 3] = p_world
+    q = aim(tw.world_to_feg(np.asarray(p_world, float)), limits=None).q
+    for i in range(2):
+        d.qpos[tw.ix.feg_qpos[i]] = q[2 * i : 2 * i + 2]
+    mujoco.mj_forward(tw.model, d)
+
+
+def test_volume_training_keys_the_sides_the_one_pose_training_drops():
+    """Near the catch region the lights make one side of the ball brighter than the trained
+    middle (3.4.3, 5.3.2): trained at one pose, a quarter of it drops out; trained over the
+    flight, all of it keys."""
+    tw = Twin()
+    one = train_ball_colour(tw, rendered=False).histograms[0]
+    volume = train_ball_colour(tw, rendered=False, pose=volume_training_poses(tw.config.room), cameras=(0, 1))
+    fc = FastCameras(tw.model, tw.ix.feg_cameras, None)
+    _ball_view(tw, (0.6, -0.4, 0.7))  # not one of the training points
+    for k in (0, 1):
+        _, _, rgb = fc.object_pixels(tw.data, k, "ball_geom")
+        assert len(rgb) > 1000
+        assert one.contains(rgb).mean() < 0.85
+        assert volume.histograms[0].contains(rgb).mean() == 1.0
+
+
+def test_training_samples_add_up_over_poses_and_cameras():
+    tw = Twin()
+    poses = volume_training_poses(tw.config.room)[:2]
+
+    def counts(pose, cameras):
+        return train_ball_colour(tw, rendered=False, pose=pose, cameras=cameras).histograms[0].counts
+
+    both = counts(poses, (0, 1))
+    parts = sum(counts(p, (k,)) for p in poses for k in (0, 1))
+    assert np.array_equal(both, parts) and both.sum() > 1000
+    assert TrainingPose.at(tw.config.room, (0.6, -0.4, 0.7)).ball_position(tw) == pytest.approx((0.6, -0.4, 0.7))
+
+
+@pytest.mark.parametrize("kw, match", [({"pose": ()}, "at least one pose"), ({"cameras": (2,)}, "cameras"),
+                                       ({"cameras": ()}, "cameras")])
+def test_training_refuses_bad_input(kw, match):
+    with pytest.raises(ValueError, match=match):
+        train_ball_colour(Twin(), rendered=False, **kw)
+
+
+def test_volume_training_keys_nothing_new_in_the_rendered_room():
+    """The colours the volume training adds are the ball's own: a render of the room with the
+    ball out of sight keys the same pixels (the calibration squares) with either table."""
+    tw = Twin()
+    one = train_ball_colour(tw, rendered=True)
+    volume = train_ball_colour(tw, rendered=True, pose=volume_training_poses(tw.config.room), cameras=(0, 1))
+    from activecatch.sim.render import FegCameras
+
+    cams = FegCameras(tw.model, tw.ix.feg_cameras)
+    try:
+        for p in ((1.5, 0.0, 0.05), (0.6, 0.4, 0.05), (2.0, -0.8, 1.0), (3.0, 0.5, 2.0), (0.2, 0.0, 0.9)):
+            _ball_view(tw, p)
+            tw.data.qpos[tw.ix.ball_qpos + 2] = -5.0  # under the floor
+            mujoco.mj_forward(tw.model, tw.data)
+            for frame in cams.capture(tw.data):
+                assert np.array_equal(one.codes(frame.image) > 0, volume.codes(frame.image) > 0)
+    finally:
+        cams.close()
+
+
+def test_volume_training_keys_everything_the_one_pose_training_keys():
+    tw = Twin()
+    one = train_ball_colour(tw, rendered=False).histograms[0].in_bins
+    volume = train_ball_colour(tw, rendered=False, pose=volume_training_poses(tw.config.room), cameras=(0, 1))
+    assert np.all(volume.histograms[0].in_bins[one]) and volume.histograms[0].in_bins.sum() > one.sum()

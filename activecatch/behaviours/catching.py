@@ -47,6 +47,7 @@ import numpy as np
 from activecatch.control.wam_controllers import CartesianJointMapper, cartesian_to_joint_desired
 from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
 from activecatch.config import DEFAULT, GRAVITY
+from activecatch.calibration.joints import JointCorrection
 from activecatch.estimation.drag_fit import DragFit
 from activecatch.estimation.parabolic import ParabolicFit
 from activecatch.estimation.trigger import TossTrigger
@@ -69,6 +70,12 @@ from activecatch.planning.hand_orientation import SwivelPath, joint_desired_with
 from activecatch.planning.talon import forearm_angle
 
 
+COLOUR_TRAININGS = ("one_pose", "volume")
+#: How the eyes are calibrated to the arm (experiments.catch.stack_calibration): the thesis's
+#: planar fit (eqs. 3.29-3.31), or that fit with the eyes' joint errors (calibration.joints).
+CALIBRATIONS = ("planar", "planar_joints")
+
+
 @dataclass(frozen=True)
 class CatchPolicy:
     """What a catcher does; ``POLICIES`` holds the named ones."""
@@ -85,7 +92,14 @@ class CatchPolicy:
     fit_weights: str = "equal"
     fit_sigma_angle: float = 1e-3  # rad per joint, for "stereo" (the blobs' centroids: ~0.2-1 mrad)
     fit_sigma_floor: float = 0.003  # m, for "stereo" (errors that do not grow with range: calibration)
+    # the drag fit also estimates the spinning ball's lift, b x v (DragFit estimate_lift; not in the thesis)
+    fit_lift: bool = False
     path: str = "cubic"  # "cubic" (catching, 4.5.2) or "filter" (snatching, 4.5.1)
+    # how the boards' colour is trained (2.3): "one_pose", the ball shown up close to camera 1, or
+    # "volume", shown to both cameras at points spread over the flight (sim.vision_link; not in the thesis)
+    colour_training: str = "one_pose"
+    # "planar" (eqs. 3.29-3.31) or "planar_joints", the eyes' joint errors fitted too (CALIBRATIONS)
+    calibration: str = "planar"
     triangulation: str = "closed_form"  # eqs. 3.20-3.22 ("closed_form") or two rays ("rays")
     close_lead: float = DEFAULT.talon.finger_close_time  # 4.6: ~0.33 s before the catch
     min_fit_points: int = 6  # fit points before the catch point is trusted (4.3)
@@ -151,6 +165,12 @@ class CatchPolicy:
             raise ValueError(f"fit_weights must be 'equal' or 'stereo', got {self.fit_weights!r}")
         if self.fit_weights == "stereo" and self.fit != "drag":
             raise ValueError("fit_weights 'stereo' needs fit 'drag'")
+        if self.colour_training not in COLOUR_TRAININGS:
+            raise ValueError(f"colour_training must be one of {COLOUR_TRAININGS}, got {self.colour_training!r}")
+        if self.calibration not in CALIBRATIONS:
+            raise ValueError(f"calibration must be one of {CALIBRATIONS}, got {self.calibration!r}")
+        if self.fit_lift and self.fit != "drag":
+            raise ValueError("fit_lift needs fit 'drag'")
         if self.forearm_posture not in ("now", "catch"):
             raise ValueError(f"forearm_posture must be 'now' or 'catch', got {self.forearm_posture!r}")
         if not self.correction_stop > 0.0:  # a correction must end before the catch time
@@ -182,8 +202,12 @@ POLICIES: dict[str, CatchPolicy] = {
     # angle for the posture at the catch, turned until then (oracle 97/100 against 93/100 on 300-399); the
     # fingers wait half open (35 deg, the ball still clears them by ~3 cm a side), so the close takes
     # 0.165 s, is commanded later, on a better fit, and a catch 0.2 s ahead is not too soon
-    # (257/300 against 243/300 on seeds 300-599)
+    # (257/300 against 243/300 on seeds 300-599).
+    # Then (session 5, seeds 300-399 and 600-799, 92 + 180 of 300 before): the boards' colour trained over the
+    # flight, both cameras (colour_training "volume": the ball's lamp-side crescent keys, 94 + 181), and the eyes'
+    # joint zero and gear-ratio errors fitted in the cross calibration (calibration "planar_joints": 98 + 187)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
+                            colour_training="volume", calibration="planar_joints",
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
@@ -201,11 +225,34 @@ def policy(name: str) -> CatchPolicy:
 
 @dataclass(frozen=True)
 class Calibration:
-    """The stack's FEG-to-WAM transform, p_wam = R p_feg + t (3.3)."""
+    """The stack's FEG-to-WAM transform, p_wam = R p_feg + t (3.3), the cameras' known
+    focal-point offsets (A.4) and, where the calibration estimated them, the eyes' joint
+    errors (``calibration.joints``; None: the reported angles are used as they are)."""
 
     R: np.ndarray
     t: np.ndarray
-    mount_offsets: tuple[np.ndarray, np.ndarray] | None = None  # known focal-point offsets (A.4)
+    mount_offsets: tuple[np.ndarray, np.ndarray] | None = None
+    joints: JointCorrection | None = None
+
+    def q_true(self, q_reported) -> np.ndarray:
+        """The eyes' joint angles for the geometry, from the reported ones (rad)."""
+        q = np.asarray(q_reported, float)
+        return q if self.joints is None else self.joints.true_from_reported(q)
+
+    def to_wam(self, q_reported, triangulation: str, half_baseline: float) -> np.ndarray | None:
+        """The WAM-frame point the eyes' reported angles look at (``stereo.triangulate_by``);
+        None where the rays do not meet."""
+        r = stereo.triangulate_by(triangulation, self.q_true(q_reported), half_baseline, self.mount_offsets)
+        return self.R @ r.p + self.t if r.valid else None
+
+    def aim(self, p_wam, half_baseline: float) -> np.ndarray | None:
+        """The reported joint angles at which the eyes look at a WAM-frame point (eqs.
+        3.23-3.25 through the offsets); None where they cannot."""
+        p_feg = self.R.T @ (np.asarray(p_wam, float) - self.t)
+        q = stereo.aim_general(p_feg, half_baseline, self.mount_offsets)
+        if not q.valid:
+            return None
+        return q.q if self.joints is None else self.joints.reported_from_true(q.q)
 
 
 @dataclass
@@ -279,7 +326,7 @@ class Catcher:
         self.q_home = np.asarray(q_home, float)
         self.half_baseline = half_baseline
         self.trigger = TossTrigger(pol.trigger_dz, pol.trigger_dr)
-        self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit()
+        self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit(estimate_lift=pol.fit_lift)
         self.planner = CatchPointPlanner(pol.planner)
         self.ik = CartesianJointMapper(self.q_home)
         if self.talon is not None:  # arm-only uses pass no Talon servo
@@ -307,15 +354,12 @@ class Catcher:
 
     # ------------------------------------------------------------ measurement
     def _triangulate(self, q: np.ndarray) -> np.ndarray | None:
-        r = stereo.triangulate_by(self.policy.triangulation, q, self.half_baseline, self.cal.mount_offsets)
-        if not r.valid:
-            return None
-        return self.cal.R @ r.p + self.cal.t
+        return self.cal.to_wam(q, self.policy.triangulation, self.half_baseline)
 
     def _information(self, q: np.ndarray) -> np.ndarray | None:
         """The triangulated point's information matrix in the WAM frame (fit_weights "stereo")."""
         pol = self.policy
-        cov = stereo.point_covariance(q, pol.fit_sigma_angle, pol.fit_sigma_floor, self.half_baseline)
+        cov = stereo.point_covariance(self.cal.q_true(q), pol.fit_sigma_angle, pol.fit_sigma_floor, self.half_baseline)
         if cov is None:
             return None
         R = self.cal.R

@@ -78,9 +78,8 @@ from activecatch.behaviours.catching import Calibration, Catcher, CatchPolicy
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.behaviours.grasp import GRASP_DEPTH, GraspController, JointPath, tool_down_ik
 from activecatch.behaviours.search import FLOOR, FOUND, GENERAL, OBSTRUCTED, EyeSearch, SearchParams, SearchRegion
-from activecatch.config import DEFAULT, GRAVITY
+from activecatch.config import DEFAULT
 from activecatch.geometry import gimbal as gg
-from activecatch.geometry import stereo
 from activecatch.kinematics import wam as wam_kin
 from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fly_with_drag
 
@@ -703,14 +702,11 @@ class CatchGame:
     # ---------------------------------------------------------------- eyes helpers
     def aim_eyes_at_wam(self, p_wam) -> np.ndarray | None:
         """The eyes' joint angles that look at a WAM-frame point, through the calibration."""
-        p_feg = self.cal.R.T @ (np.asarray(p_wam, float) - self.cal.t)
-        q = stereo.aim_general(p_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets)
-        return q.q if q.valid else None
+        return self.cal.aim(p_wam, DEFAULT.room.half_baseline)
 
     def triangulate_wam(self, q_feg) -> np.ndarray | None:
         # as the catcher and the calibration do (experiments.game.build_game)
-        r = stereo.triangulate_by(self.policy.triangulation, q_feg, DEFAULT.room.half_baseline, self.cal.mount_offsets)
-        return None if not r.valid else self.cal.R @ r.p + self.cal.t
+        return self.cal.to_wam(q_feg, self.policy.triangulation, DEFAULT.room.half_baseline)
 
     def feg_to_world(self, p_feg) -> np.ndarray:
         return DEFAULT.room.wam_to_world(self.cal.R @ np.asarray(p_feg, float) + self.cal.t)

@@ -22,16 +22,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from activecatch.behaviours.catching import Calibration, Catcher, CatchLog, policy as get_policy
+from activecatch.behaviours.catching import CALIBRATIONS, Calibration, Catcher, CatchLog, policy as get_policy
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.calibration.fit import fit_planar
+from activecatch.calibration.joints import fit_planar_with_joints
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
 from activecatch.geometry import stereo
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
 from activecatch.sim.thrower import sample_toss
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
-from activecatch.sim.vision_link import TwinVisionLink
+from activecatch.sim.vision_link import TwinVisionLink, train_ball_colour, volume_training_poses
+from activecatch.vision.colour import ColourTable
 
 MISS_MODES = ("hit the hand", "passed through the fingers", "out of reach", "judged uncatchable", "lost by the eyes")
 HELD_AFTER_CLOSE = 0.5  # s (issue: held 0.5 s after closing)
@@ -55,37 +57,59 @@ def calibration_points_wam(n: int = 13) -> np.ndarray:
     return np.array(pts)
 
 
+def policy_colour_table(twin: Twin, pol) -> ColourTable:
+    """The boards' trained colour (2.3) for the fast camera path, as ``pol.colour_training`` says."""
+    if pol.colour_training == "volume":
+        return train_ball_colour(twin, rendered=False, pose=volume_training_poses(twin.config.room), cameras=(0, 1))
+    return train_ball_colour(twin, rendered=False)
+
+
 def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
                       centroid_noise_px: float = 0.5, wam_noise: float = 0.003,
-                      triangulation: str = "closed_form") -> tuple[Calibration, dict]:
+                      triangulation: str = "closed_form", method: str = "planar") -> tuple[Calibration, dict]:
     """The thesis's cross calibration as the stack would have measured it (3.3.2):
     the eyes, with their joint errors, centre the ball held at 13 WAM points
     (aim through the real, offset cameras plus centroid noise), triangulate
     with eqs. 3.20-3.22 (or, ``triangulation="rays"``, with the two rays through
     the known focal-point offsets, as the catcher will), and fit eqs. 3.29-3.31
-    against the WAM's own positions (resolver noise). Geometric: no physics is
-    stepped."""
+    against the WAM's own positions (resolver noise); ``method="planar_joints"``
+    fits the eyes' joint errors too (``calibration.joints``). Geometric: no physics
+    is stepped."""
+    if method not in CALIBRATIONS:
+        raise ValueError(f"calibration method must be one of {CALIBRATIONS}, got {method!r}")
     room, cam = twin.config.room, twin.config.camera
-    p_wam = calibration_points_wam()
-    feg_meas, wam_meas = [], []
     offsets = errors.mount_offsets_pair()
-    for p in p_wam:
+
+    def to_feg(q: np.ndarray) -> np.ndarray | None:
+        r = stereo.triangulate_by(triangulation, q, room.half_baseline, offsets)
+        return r.p if r.valid else None
+
+    q_meas, wam_meas = [], []
+    for p in calibration_points_wam():
         p_feg = room.world_to_feg(room.wam_to_world(p))
         q_true = stereo.aim_general(p_feg, room.half_baseline, offsets)
         if not q_true.valid:
             continue
         noise = rng.normal(0.0, centroid_noise_px, 4) * np.array([1 / cam.fy, 1 / cam.fx, 1 / cam.fy, 1 / cam.fx])
         q_rep = errors.reported_from_true(q_true.q + noise)
-        r = stereo.triangulate_by(triangulation, q_rep, room.half_baseline, offsets)
-        if r.valid:
-            feg_meas.append(r.p)
+        if to_feg(q_rep) is not None:
+            q_meas.append(q_rep)
             wam_meas.append(p + rng.normal(0.0, wam_noise, 3))
-    feg_meas, wam_meas = np.array(feg_meas), np.array(wam_meas)
-    R, t = fit_planar(feg_meas, wam_meas)
-    resid = wam_meas - (feg_meas @ R.T + t)
-    info = {"points": len(feg_meas), "sum_sq_error_m2": float((resid**2).sum()),
+    q_meas, wam_meas = np.array(q_meas), np.array(wam_meas)
+    if method == "planar":
+        R, t = fit_planar(np.array([to_feg(q) for q in q_meas]), wam_meas)
+        cal = Calibration(R, t, offsets)
+    else:
+        R, t, joints = fit_planar_with_joints(q_meas, wam_meas, to_feg)
+        cal = Calibration(R, t, offsets, joints)
+    fitted = np.array([cal.to_wam(q, triangulation, room.half_baseline) for q in q_meas])
+    resid = wam_meas - fitted
+    info = {"points": len(q_meas), "method": method, "sum_sq_error_m2": float((resid**2).sum()),
             "mean_error_m": float(np.linalg.norm(resid, axis=1).mean())}
-    return Calibration(R, t, offsets), info
+    if cal.joints is not None:
+        info["joint_zero_rad"] = cal.joints.zero.tolist()
+        info["joint_gain"] = cal.joints.gain.tolist()
+    return cal, info
 
 
 _WAM_PRIOR: np.ndarray | None = None
@@ -197,14 +221,16 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     twin.reset(q_home, TALON_OPEN)
     errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
     gimbals = apply_feg_errors(twin, errors)
-    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation)
+    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation,
+                                      method=pol.calibration)
 
     # the eyes start on the ball in the thrower's hand (the game's search finds it there, 4.8)
     q_true = stereo.aim_general(twin.world_to_feg(twin.ball_position()), twin.config.room.half_baseline,
                                 errors.mount_offsets_pair()).q
     for i, g in enumerate(gimbals):
         g.set_q(q_true[2 * i : 2 * i + 2])
-    link = TwinVisionLink(twin, "fast", seed=int(streams["vision"].integers(2**31)))
+    link = TwinVisionLink(twin, "fast", colour_table=policy_colour_table(twin, pol),
+                          seed=int(streams["vision"].integers(2**31)))
     eyes = EyeSystem(gimbals, link, pol.eyes, FegParams.from_mjcf(twin.model, "feg1_"))
     eyes.track()
     talon = TalonServo(twin.hand, device_servo=True)

@@ -94,9 +94,7 @@ def default_link(twin: Twin, seed: int, rendered: bool = False, train_at_world=N
     table = None
     if train_at_world is not None:
         p = np.asarray(train_at_world, float)
-        room = twin.config.room
-        c1 = room.p_world_feg + room.R_world_feg @ np.array([room.half_baseline, 0.0, 0.0])
-        pose = TrainingPose(p_look_world=tuple(p.tolist()), distance=float(np.linalg.norm(p - c1)))
+        pose = TrainingPose.at(twin.config.room, p)
         table = train_ball_colour(twin, rendered=rendered, pose=pose)
     return TwinVisionLink(twin, path="rendered" if rendered else "fast", colour_table=table, seed=seed)
 

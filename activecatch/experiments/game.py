@@ -55,7 +55,8 @@ def build_game(seed: int, policy: str = "improved", params: GameParams = GAME, c
     """The twin, its eyes and the stack for a game (the world of experiments.catch)."""
     from activecatch.behaviours.servo import gravity_models
     from activecatch.control.feg_dynamics import FegParams
-    from activecatch.experiments.catch import GraspJudge, _geom_ids, make_arm_controller, stack_calibration
+    from activecatch.experiments.catch import (GraspJudge, _geom_ids, make_arm_controller, policy_colour_table,
+                                               stack_calibration)
     from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
     from activecatch.sim.twin import TALON_OPEN, Twin
     from activecatch.sim.vision_link import TwinVisionLink
@@ -70,8 +71,10 @@ def build_game(seed: int, policy: str = "improved", params: GameParams = GAME, c
     gravity = gravity_models(twin)
     errors = FegErrors.sample(streams["errors"]) if eye_errors else FegErrors.none()
     gimbals = apply_feg_errors(twin, errors)
-    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation)
-    link = TwinVisionLink(twin, "fast", seed=int(streams["vision"].integers(2**31)))
+    cal, cal_info = stack_calibration(twin, errors, streams["calibration"], triangulation=pol.triangulation,
+                                      method=pol.calibration)
+    link = TwinVisionLink(twin, "fast", colour_table=policy_colour_table(twin, pol),
+                          seed=int(streams["vision"].integers(2**31)))
     f1, f2 = _geom_ids(twin.model, "talon_finger1"), _geom_ids(twin.model, "talon_finger2")
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
     game = CatchGame(twin, gimbals, link, cal, pol, make_arm_controller, FegParams.from_mjcf(twin.model, "feg1_"),

@@ -117,8 +117,7 @@ def _in_annulus(room, p_world, margin: float) -> bool:
 def _make_link(twin, objs, seed: int, rendered: bool) -> TwinVisionLink:
     room = twin.config.room
     p = np.asarray(TRAIN_AT_WORLD, float)
-    c1 = room.p_world_feg + room.R_world_feg @ np.array([room.half_baseline, 0.0, 0.0])
-    pose = TrainingPose(p_look_world=tuple(p.tolist()), distance=float(np.linalg.norm(p - c1)))
+    pose = TrainingPose.at(room, p)
     table = train_ball_colour(twin, rendered=rendered, pose=pose)
     geoms = tuple(DEFAULT_COLOURED_GEOMS) + tuple(f"{o.name}_geom" for o in objs)
     return TwinVisionLink(twin, "rendered" if rendered else "fast", colour_table=table, seed=seed,

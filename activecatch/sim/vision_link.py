@@ -23,6 +23,7 @@ image (inside the anti-aliased rim) are the samples. Nothing is cached on disk.
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -40,6 +41,11 @@ from activecatch.vision.packet import BlobPacket
 PATHS = ("fast", "rendered")
 
 
+def camera1_centre(room) -> np.ndarray:
+    """Camera 1's centre of rotation in the world: the FEG origin + D along FEG x (3.2.2)."""
+    return room.p_world_feg + room.R_world_feg @ np.array([room.half_baseline, 0.0, 0.0])
+
+
 @dataclass(frozen=True)
 class TrainingPose:
     """Where the ball is held to train the colour (choose; the thesis says only that
@@ -48,7 +54,9 @@ class TrainingPose:
     The ball is put ``distance`` m from camera 1 on the line toward ``p_look_world``
     (the middle of the tosses' flight, in front of the arm), and both eyes look at it.
     At 1 m the ball is ~48 x 59 px, so most of its visible side is sampled; the pixels
-    within ``erode_px`` of its rim (blends with the background) are left out.
+    within ``erode_px`` of its rim (blends with the background) are left out, and
+    only those inside ``inner_fraction`` of the image's half-extents are taken.
+    ``TrainingPose.at(room, p_world)`` holds the ball at a given world point.
     """
 
     p_look_world: tuple[float, float, float] = (1.2, 0.0, 1.1)
@@ -58,12 +66,33 @@ class TrainingPose:
     min_count: int = 1
     grow: int = 1
 
+    @classmethod
+    def at(cls, room, p_world, **kw) -> TrainingPose:
+        """The pose that holds the ball at ``p_world`` (m, world frame)."""
+        p = np.asarray(p_world, float)
+        return cls(p_look_world=tuple(p.tolist()), distance=float(np.linalg.norm(p - camera1_centre(room))), **kw)
+
     def ball_position(self, twin) -> np.ndarray:
-        # camera 1's centre of rotation: the FEG origin + D along FEG x
-        room = twin.config.room
-        c1 = room.p_world_feg + room.R_world_feg @ np.array([room.half_baseline, 0.0, 0.0])
+        c1 = camera1_centre(twin.config.room)
         u = np.asarray(self.p_look_world, float) - c1
         return c1 + self.distance * u / np.linalg.norm(u)
+
+
+def volume_training_poses(room) -> tuple[TrainingPose, ...]:
+    """Ball positions spread over the tosses' flight (the "improved" colour training; not in
+    the thesis): the thrower's release region (1.5-2.5 m out, 0.85-1.15 m up, sim.thrower),
+    the top of the flight and the catch region in front of the arm (0.35-0.75 m from its axis,
+    -0.2-0.4 m about its base, 4.4.1), each at the middle and both sides of the +/-35 deg the
+    throws come from. The whole visible disc is sampled (``inner_fraction`` 1), so the sides
+    the lights make brighter or darker than the middle are in the table (3.4.3, 5.3.2). The
+    one-pose training's pose comes first, so this table keys everything that one does."""
+    base = room.p_world_wam
+    poses = [TrainingPose()]
+    for radius, height in ((2.0, 1.0), (1.3, 1.5), (0.6, 0.8)):
+        for azimuth in np.radians((-30.0, 0.0, 30.0)):
+            p = base + np.array([radius * math.cos(azimuth), radius * math.sin(azimuth), height - base[2]])
+            poses.append(TrainingPose.at(room, p, inner_fraction=1.0))
+    return tuple(poses)
 
 
 def _training_data(twin, pose: TrainingPose) -> mujoco.MjData:
@@ -78,7 +107,7 @@ def _training_data(twin, pose: TrainingPose) -> mujoco.MjData:
     if not q.valid:
         raise ValueError(f"the eyes cannot look at the training point: {q.reason}")
     feg = twin.config.feg
-    # camera 1 is the one trained; camera 2 only has to stay within its range
+    # camera 1 is the one trained by default; camera 2 only has to stay within its range
     q_feg = np.clip(q.q, -np.array([feg.tilt_range, feg.pan_range] * 2), np.array([feg.tilt_range, feg.pan_range] * 2))
     for i in range(2):
         data.qpos[twin.ix.feg_qpos[i]] = q_feg[2 * i : 2 * i + 2]
@@ -86,27 +115,11 @@ def _training_data(twin, pose: TrainingPose) -> mujoco.MjData:
     return data
 
 
-def train_ball_colour(
-    twin,
-    *,
-    rendered: bool = True,
-    name: str = "orange",
-    pose: TrainingPose = TrainingPose(),
-    fast_params: FastCameraParams = FastCameraParams(),
-) -> ColourTable:
-    """Train the boards' colour table on the ball, shown to camera 1 up close (2.3).
-
-    rendered=True renders the view (MuJoCo) and samples the image; False samples the
-    colours the geometric path predicts for the same pixels (no rendering needed), so
-    the fast path can run where no OpenGL is available. The twin is not changed.
-    """
-    data = _training_data(twin, pose)
-    geo = FastCameras(twin.model, twin.ix.feg_cameras, None, fast_params)
-    rr, cc, rgb = geo.object_pixels(data, 0, twin.ix.ball_geom, visible_only=True)
-    cm = geo.camera_model
-    mask = np.zeros((cm.height, cm.width), np.uint8)
+def _training_mask(rr: np.ndarray, cc: np.ndarray, shape: tuple[int, int], pose: TrainingPose) -> np.ndarray:
+    """The sampled pixels of the ball's image: inside ``inner_fraction`` of its half-extents,
+    ``erode_px`` from its rim."""
+    mask = np.zeros(shape, np.uint8)
     if len(rr):
-        # the middle of the ball's image: inside inner_fraction of its half-extents
         r_c, c_c = rr.mean(), cc.mean()
         a_r = 0.5 * (rr.max() - rr.min() + 1)
         a_c = 0.5 * (cc.max() - cc.min() + 1)
@@ -114,22 +127,61 @@ def train_ball_colour(
         mask[rr[inner], cc[inner]] = 1
     if pose.erode_px > 0:
         mask = cv2.erode(mask, np.ones((3, 3), np.uint8), iterations=int(pose.erode_px))
-    if not mask.any():
-        raise ValueError("the ball is not visible to camera 1 at the training point")
+    return mask.astype(bool)
+
+
+def train_ball_colour(
+    twin,
+    *,
+    rendered: bool = True,
+    name: str = "orange",
+    pose: TrainingPose | Sequence[TrainingPose] = TrainingPose(),
+    cameras: Sequence[int] = (0,),
+    fast_params: FastCameraParams = FastCameraParams(),
+) -> ColourTable:
+    """Train the boards' colour table on the ball, shown to the cameras (2.3).
+
+    ``pose``: one pose (by default the ball up close to camera 1) or several, whose samples
+    add up (training is cumulative, 2.3); ``cameras``: the cameras (0-based) whose views are
+    sampled at each pose. The first pose's ``min_count`` and ``grow`` make the table.
+    rendered=True renders the views (MuJoCo) and samples the images; False samples the
+    colours the geometric path predicts for the same pixels (no rendering needed), so
+    the fast path can run where no OpenGL is available. The twin is not changed.
+    """
+    poses = (pose,) if isinstance(pose, TrainingPose) else tuple(pose)
+    if not poses:
+        raise ValueError("train_ball_colour needs at least one pose")
+    cameras = tuple(int(k) for k in cameras)
+    if not cameras or any(k not in (0, 1) for k in cameras):
+        raise ValueError(f"cameras must be a non-empty subset of (0, 1), got {cameras}")
+    geo = FastCameras(twin.model, twin.ix.feg_cameras, None, fast_params)
+    cm = geo.camera_model
+    cams = None
     if rendered:
         from activecatch.sim.render import FegCameras
 
         cams = FegCameras(twin.model, twin.ix.feg_cameras, cm)
-        try:
-            image = cams.capture(data)[0].image
-        finally:
+    samples = []
+    try:
+        for pz in poses:
+            data = _training_data(twin, pz)
+            images = cams.capture(data) if cams is not None else None
+            for k in cameras:
+                rr, cc, rgb = geo.object_pixels(data, k, twin.ix.ball_geom, visible_only=True)
+                mask = _training_mask(rr, cc, (cm.height, cm.width), pz)
+                if images is not None:
+                    samples.append(images[k].image[mask])
+                else:
+                    full = np.zeros((cm.height, cm.width, 3), np.uint8)
+                    full[rr, cc] = rgb
+                    samples.append(full[mask])
+    finally:
+        if cams is not None:
             cams.close()
-        samples = image[mask.astype(bool)]
-    else:
-        full = np.zeros((cm.height, cm.width, 3), np.uint8)
-        full[rr, cc] = rgb
-        samples = full[mask.astype(bool)]
-    hist = ColourHistogram.from_samples(name, samples, min_count=pose.min_count, grow=pose.grow)
+    samples = np.concatenate(samples)
+    if not len(samples):
+        raise ValueError("the ball is not visible to the trained cameras at the training points")
+    hist = ColourHistogram.from_samples(name, samples, min_count=poses[0].min_count, grow=poses[0].grow)
     return ColourTable([hist])
 
 
