@@ -92,21 +92,51 @@ def fit_planar_with_joints(
         raise ValueError("fewer than 4 of the points triangulate")
     R0, t0 = fit_planar(np.array([p for p in p0 if p is not None]), w[ok])
     theta0 = math.atan2(R0[0, 1], R0[0, 0])
+    q_ok, w_ok = q[ok], w[ok]
+    n = len(q_ok)
     miss = np.full(3, 1.0)  # a point whose rays stop meeting mid-fit: a 1 m residual
+    h = 1e-7  # rad, the finite-difference step of the triangulation's joint derivatives
+
+    def points(x: np.ndarray) -> list[np.ndarray | None]:
+        corr = JointCorrection(x[4:8], x[8:12])
+        return [triangulate(corr.true_from_reported(qi)) for qi in q_ok]
 
     def residuals(x: np.ndarray) -> np.ndarray:
         R, t = _rz_planar(x[0]), x[1:4]
-        corr = JointCorrection(x[4:8], x[8:12])
-        out = []
-        for qi, wi in zip(q[ok], w[ok]):
-            p = triangulate(corr.true_from_reported(qi))
-            out.append(miss if p is None else (R @ p + t - wi) / point_sd)
+        out = [miss if p is None else (R @ p + t - wi) / point_sd for p, wi in zip(points(x), w_ok)]
         out.append(x[4:8] / zero_sd)
         out.append(x[8:12] / gain_sd)
         return np.concatenate(out)
 
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        """Analytic in theta and t; in z and g through each point's d p_feg / d q (forward
+        differences, 4 triangulations a point), with dq/dz = I and dq/dg = diag(q_reported)."""
+        R, th = _rz_planar(x[0]), x[0]
+        dR = np.array([[-math.sin(th), math.cos(th), 0.0], [-math.cos(th), -math.sin(th), 0.0], [0.0, 0.0, 0.0]])
+        corr = JointCorrection(x[4:8], x[8:12])
+        J = np.zeros((3 * n + 8, 12))
+        for i, qi in enumerate(q_ok):
+            qt = corr.true_from_reported(qi)
+            p = triangulate(qt)
+            rows = slice(3 * i, 3 * i + 3)
+            if p is None:
+                continue
+            J[rows, 0] = dR @ p / point_sd
+            J[rows, 1:4] = np.eye(3) / point_sd
+            for j in range(4):
+                dq = np.zeros(4)
+                dq[j] = h
+                p_j = triangulate(qt + dq)
+                if p_j is None:
+                    continue
+                dp = R @ (p_j - p) / (h * point_sd)
+                J[rows, 4 + j] = dp
+                J[rows, 8 + j] = dp * qi[j]
+        J[3 * n : 3 * n + 4, 4:8] = np.eye(4) / zero_sd
+        J[3 * n + 4 :, 8:12] = np.eye(4) / gain_sd
+        return J
+
     x0 = np.concatenate([[theta0], t0, np.zeros(8)])
-    sol = least_squares(residuals, x0, x_scale=np.concatenate([[1e-3], np.full(3, 1e-3), np.full(4, zero_sd),
-                                                                np.full(4, gain_sd)]), xtol=1e-12, ftol=1e-12)
+    sol = least_squares(residuals, x0, jac=jacobian, xtol=1e-12, ftol=1e-12)
     x = sol.x
     return _rz_planar(x[0]), x[1:4].copy(), JointCorrection(x[4:8], x[8:12])
