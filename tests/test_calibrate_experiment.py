@@ -84,6 +84,10 @@ def test_zero_errors_recover_the_true_transform(cases):
         assert f["translation_error_m"] < 2e-3, key
         assert f["mean_error_m"] < 1e-3, key
     assert fits["direct"]["mean_error_m"] < 1e-3
+    # no joint errors to find: the joint fit finds none and the same transform
+    assert fits["planar_joints"]["mean_error_m"] < 1e-3
+    assert np.abs(fits["planar_joints"]["joint_zero_rad"]).max() < 3e-4
+    assert fits["planar_joints"]["rotation_error_rad"] < 1e-3
     # the WAM's measurement (kinematics of the resolver angles) is where the ball really is
     assert np.abs(record["p_wam"] - record["p_wam_true"]).max() < 2e-4
 
@@ -107,5 +111,5 @@ def test_run_writes_summary_and_figure(tmp_path):
     assert (tmp_path / "summary.json").exists() and (tmp_path / "calibration.png").stat().st_size > 10_000
     assert len(s["cases"]) == 2
     for case in s["cases"].values():
-        assert {"planar", "rigid"} <= set(case["fits"])  # direct needs >= 9 points
+        assert {"planar", "planar_joints", "rigid"} <= set(case["fits"])  # direct needs >= 9 points
         assert case["errors"]["zero_error_rad"] != [0.0] * 4

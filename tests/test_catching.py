@@ -20,6 +20,15 @@ def test_policies_exist_and_bad_names_are_refused():
         CatchPolicy("x", fit="parabolic", fit_weights="stereo")  # the parabolic fit weighs points alike (B.1)
     with pytest.raises(ValueError):
         CatchPolicy("x", correction_stop=0.0)  # the end correction needs time before the catch
+    with pytest.raises(ValueError, match="colour_training"):
+        CatchPolicy("x", colour_training="sunlight")
+    with pytest.raises(ValueError, match="calibration"):
+        CatchPolicy("x", calibration="rigid_please")
+    with pytest.raises(ValueError, match="fit_lift"):
+        CatchPolicy("x", fit="parabolic", fit_lift=True)  # the parabola has no lift term
+    # the thesis trains and calibrates as written; the improved stack does more of both
+    assert (policy("thesis").colour_training, policy("thesis").calibration) == ("one_pose", "planar")
+    assert (policy("improved").colour_training, policy("improved").calibration) == ("volume", "planar_joints")
 
 
 def test_seeded_toss_runs_through_the_sequence_to_an_outcome():

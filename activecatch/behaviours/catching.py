@@ -46,8 +46,8 @@ import numpy as np
 
 from activecatch.control.wam_controllers import CartesianJointMapper, cartesian_to_joint_desired
 from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
-from activecatch.config import DEFAULT, GRAVITY
 from activecatch.calibration.joints import JointCorrection
+from activecatch.config import DEFAULT, GRAVITY
 from activecatch.estimation.drag_fit import DragFit
 from activecatch.estimation.parabolic import ParabolicFit
 from activecatch.estimation.trigger import TossTrigger
@@ -92,7 +92,10 @@ class CatchPolicy:
     fit_weights: str = "equal"
     fit_sigma_angle: float = 1e-3  # rad per joint, for "stereo" (the blobs' centroids: ~0.2-1 mrad)
     fit_sigma_floor: float = 0.003  # m, for "stereo" (errors that do not grow with range: calibration)
-    # the drag fit also estimates the spinning ball's lift, b x v (DragFit estimate_lift; not in the thesis)
+    # the drag fit also estimates the spinning ball's lift, b x v (DragFit estimate_lift; not in the thesis).
+    # The twin's balls spin (sim.thrower) and the model is exact for them (noise-free, 0.3 s ahead: 0.08 mm
+    # against 3 mm without it), but with the eyes' points the lift is too weakly observed to pay: 99 + 187
+    # against 98 + 187 of 300 for the improved policy (seeds 300-399, 600-799, 2026-12-14). Not adopted.
     fit_lift: bool = False
     path: str = "cubic"  # "cubic" (catching, 4.5.2) or "filter" (snatching, 4.5.1)
     # how the boards' colour is trained (2.3): "one_pose", the ball shown up close to camera 1, or

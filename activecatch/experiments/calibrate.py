@@ -29,7 +29,8 @@ Here, in the twin:
 * after ``settle`` s the eyes, started from the nominal aim plus a seeded
   error, servo on the ball (:class:`~activecatch.behaviours.servo.ServoSession`)
   and report it; the FEG-frame point is triangulated from the reported angles.
-* fits: planar (eqs. 3.29-3.31), rigid (6.2.1), and the direct per-camera
+* fits: planar (eqs. 3.29-3.31), planar with the eyes' joint zero and gear-ratio
+  errors (``calibration.joints``, the improved stack's), rigid (6.2.1), and the direct per-camera
   calibration (6.2.1, ``calibration.direct``); for each the sum of squared
   error and the mean error over the 13 points, and how far the recovered
   FEG-to-WAM transform is from the twin's (the room layout, config).
@@ -50,6 +51,7 @@ from scipy.optimize import least_squares
 
 from activecatch.calibration.direct import calibrate_direct, rotation_angle, triangulate_wam
 from activecatch.calibration.fit import fit_errors, fit_planar, fit_rigid
+from activecatch.calibration.joints import fit_planar_with_joints
 from activecatch.config import DEFAULT, WamLimits
 from activecatch.control.hold import WAM_HOLD_GAINS, JointHold
 from activecatch.experiments.floor_map import START_ERROR, build_rig, default_link, start_pointing
@@ -215,7 +217,8 @@ def true_transform(layout=DEFAULT.room) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_all(record: dict) -> dict:
-    """Planar, rigid and direct calibrations of one data set, with their errors (m^2, m, rad)."""
+    """Planar (with and without the eyes' joint errors), rigid and direct calibrations of one data
+    set, with their errors (m^2, m, rad)."""
     ok = np.all(np.isfinite(record["p_feg"]), axis=1) & np.all(np.isfinite(record["q_feg"]), axis=1)
     f, w, q = record["p_feg"][ok], record["p_wam"][ok], record["q_feg"][ok]
     R_true, t_true = true_transform()
@@ -230,6 +233,22 @@ def fit_all(record: dict) -> dict:
             "R_wam_feg": R.tolist(), "p_wam_feg": t.tolist(),
             "rotation_error_rad": rotation_angle(R, R_true),
             "translation_error_m": float(np.linalg.norm(t - t_true)),
+        }
+    if len(q) >= 4:
+        def to_feg(qi):
+            r = triangulate(qi)
+            return r.p if r.valid else None
+
+        R, t, joints = fit_planar_with_joints(q, w, to_feg)
+        est = np.array([R @ to_feg(joints.true_from_reported(qi)) + t for qi in q])
+        e = np.linalg.norm(w - est, axis=1)
+        out["planar_joints"] = {
+            "sse_m2": float(np.sum(e * e)), "mean_error_m": float(e.mean()), "max_error_m": float(e.max()),
+            "point_errors_m": e.tolist(),
+            "R_wam_feg": R.tolist(), "p_wam_feg": t.tolist(),
+            "rotation_error_rad": rotation_angle(R, R_true),
+            "translation_error_m": float(np.linalg.norm(t - t_true)),
+            "joint_zero_rad": joints.zero.tolist(), "joint_gain": joints.gain.tolist(),
         }
     if len(q) >= 9:
         cal1, cal2 = calibrate_direct(q, w)
@@ -279,10 +298,11 @@ def plot(cases: dict, path, thesis_mean: float = THESIS_MEAN) -> None:
             ax.legend(fontsize=7)
         ax = axes[r, 2]
         k = np.arange(int(ok.sum()))
-        width = 0.27
-        for s, (key, col) in enumerate((("planar", "tab:red"), ("rigid", "tab:blue"), ("direct", "tab:green"))):
+        width = 0.2
+        for s, (key, col) in enumerate((("planar", "tab:red"), ("planar_joints", "tab:orange"), ("rigid", "tab:blue"),
+                                        ("direct", "tab:green"))):
             if key in fits:
-                ax.bar(k + (s - 1) * width, 1e3 * np.array(fits[key]["point_errors_m"]), width, color=col,
+                ax.bar(k + (s - 1.5) * width, 1e3 * np.array(fits[key]["point_errors_m"]), width, color=col,
                        label=f"{key}: SSE {1e6 * fits[key]['sse_m2']:.0f} mm^2, "
                              f"mean {1e3 * fits[key]['mean_error_m']:.1f} mm")
         ax.axhline(1e3 * thesis_mean, color="k", ls="--", lw=0.8, label="thesis mean (planar), 7.1 mm")
