@@ -13,6 +13,7 @@ import pytest
 
 from activecatch.behaviours import game as G
 from activecatch.cli import main
+from activecatch.config import DEFAULT
 from activecatch.experiments import game as game_exp
 from activecatch.experiments import game_audio as ga
 from activecatch.sim.thrower import ShiftedThrowerActor, ThrowerActor, sample_toss
@@ -302,6 +303,37 @@ def test_a_ball_near_the_reach_limit_is_picked_up():
                    descend_tol=G.GAME.ball_descend_tol)
     assert res.cause is None and res.lifted, res.phases
     assert tw.ball_position()[2] > 0.5
+
+
+@pytest.mark.parametrize("xy", [(0.86, 0.10), (0.195, -0.04)])
+def test_a_ball_out_of_the_floor_reach_is_raked_in_and_picked_up(xy):
+    """Beyond the arm's floor reach (~0.83 m) or at the pedestal's foot the hand cannot get down
+    round the ball, but the closed fingertips reach its top: strokes toward the middle of the reach
+    roll it in, and the round goes on as a floor recovery."""
+    game = _game()
+    tw = game.twin
+    p = np.array([*xy, DEFAULT.ball.radius])
+    assert not game.floor_reach(p)[0]
+    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
+    tw.data.qpos[qa:qa + 3] = p
+    tw.data.qvel[va:va + 6] = 0.0
+    mujoco.mj_forward(tw.model, tw.data)
+    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="settle")
+    states = [s for _, s in rec.trace]
+    assert "rake" in states and 1 <= rec.rakes <= G.GAME.max_rakes
+    assert rec.status == G.DONE and rec.floor_recovered and rec.thrown_back, rec.events
+
+
+def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():
+    game = _game()
+    assert game.rake_poses(np.array([1.1, 0.0, DEFAULT.ball.radius])) is None
+    poses = game.rake_poses(np.array([0.86, 0.1, DEFAULT.ball.radius]))
+    assert poses is not None and len(poses) >= 5
+    # the stroke ends nearer the base, within the floor reach
+    from activecatch.kinematics.wam import endpoint
+
+    p_end = game.twin.config.room.wam_to_world(endpoint(poses[-2]))
+    assert math.hypot(p_end[0], p_end[1]) == pytest.approx(math.hypot(0.86, 0.1) - G.GAME.rake_stroke, abs=0.01)
 
 
 def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):

@@ -33,7 +33,7 @@ state has a time-out and a way home:
     space, and the Talon opens so the ball leaves on a path to the thrower's
     hand (:func:`plan_throw`); the thrower catches what passes within
     ``reach_radius`` of its hand.
-``settle``, ``floor_search``, ``arm_away``, ``outer_search``, ``to_pick``, ``pick``
+``settle``, ``floor_search``, ``arm_away``, ``outer_search``, ``rake``, ``to_pick``, ``pick``
     missed (or the ball was not in the hand): the ball comes to rest (on the
     foam it stops near where it lands, ``models/README.md``), the eyes search
     the floor over the arm's reach with the consistency checks of Fig. 3-10
@@ -46,8 +46,13 @@ state has a time-out and a way home:
     (3.4.1), is taken as the ball's place. Nothing in the reach region after
     moving away: the floor beyond the reach is searched (``outer_search``) only
     to tell a ball out of reach from one not found. A ball found outside the
-    arm's floor reach (:meth:`CatchGame.floor_reach`) or in a sorting bin (the
-    lab's layout, 3.5) ends the round stuck with that cause, said so
+    arm's floor reach (:meth:`CatchGame.floor_reach`: beyond ~0.83 m, or at the
+    pedestal's foot) whose top the closed fingertips can still reach is raked:
+    ``rake`` puts them on the ball's top and drags them toward the middle of the
+    reach, so the ball rolls a few centimetres that way (not in the thesis; up to
+    ``max_rakes`` strokes, each followed by ``settle`` and a new search,
+    :meth:`CatchGame.rake_poses`). One the fingertips cannot reach, or one in a sorting
+    bin (the lab's layout, 3.5), ends the round stuck with that cause, said so
     (:data:`CAUSE_KINDS`). Else the arm goes to a pose above the ball on the
     branch with room to its joint limits (``to_pick``), the grasp sequence of
     Fig. 3-12 picks it up (``GraspController.grasp``) and the round goes on at
@@ -265,6 +270,7 @@ class GameParams:
     floor_search_timeout: float = 70.0
     arm_away_timeout: float = 4.0
     pick_timeout: float = 30.0
+    rake_timeout: float = 12.0
     recover_timeout: float = 5.0
     round_limit: float = 200.0
     #: the arm's controller between catches (choose: PD with the model's gravity; a fresh
@@ -289,6 +295,16 @@ class GameParams:
     #: this of the grasp point (m, choose: 1.6 cm at 0.82 m from the base, where the twin's grasp
     #: still lifts the ball; 3.5 cm at 0.85 m)
     floor_reach_error: float = 0.02
+    #: raking a ball out of the floor reach toward it (choose): strokes per round; the closed
+    #: fingertips reach ~35 mm past the grasp centre along the hand (measured in the twin), ~25 mm
+    #: below it at the 40-50 deg lean of these reaches, so the grasp centre goes ``rake_over_top``
+    #: above the ball's top to press the tips ~1.5 cm into it; the stroke drags them this far
+    #: toward ``rake_goal_radius`` from the base (the ball, rolling, goes ~4-5 cm)
+    max_rakes: int = 3
+    rake_over_top: float = 0.01
+    rake_stroke: float = 0.25
+    rake_goal_radius: float = 0.55
+    rake_time: float = 2.5  # s for the stroke (choose)
     #: an away pose clears a sight line when every point of the straight arm is this far from it
     #: (m, choose: the arm's ~6 cm radius plus the ball's radius plus a margin)
     away_clearance: float = 0.15
@@ -577,6 +593,7 @@ class RoundRecord:
     floor_searches: int = 0
     floor_recovered: bool = False
     set_down: bool = False  # a caught ball held at the fingers' edges was set down and picked up again
+    rakes: int = 0  # strokes that rolled a ball lying out of the floor reach toward it
     verified_in_hand: bool = False
     thrown_back: bool = False
     reached_thrower: bool = False
@@ -768,6 +785,31 @@ class CatchGame:
         ball away); the grasp then starts from it. None when none is within reach."""
         ok = [(q, m) for q, e, m in self._above_poses(p_world, radius) if e <= self.params.floor_reach_error]
         return None if not ok else max(ok, key=lambda x: x[1])[0].copy()
+
+    def rake_poses(self, p_world, radius: float = DEFAULT.ball.radius) -> list[np.ndarray] | None:
+        """Joint waypoints of a rake of the ball at ``p_world`` (world, on the floor): above its top,
+        the closed fingertips pressed on its top, a straight stroke of ``rake_stroke`` (2 cm steps)
+        along the line to the base toward ``rake_goal_radius``, and up. None when a pose of it is
+        not within ``floor_reach_error`` (``tool_down_ik``)."""
+        P = self.params
+        p = np.asarray(p_world, float)
+        r = math.hypot(p[0], p[1])
+        if r < 1e-6:
+            return None
+        u = np.array([p[0], p[1], 0.0]) / r
+        r_end = r + float(np.clip(P.rake_goal_radius - r, -P.rake_stroke, P.rake_stroke))
+        z_touch = radius + radius + P.rake_over_top  # the ball rests on the foam, its centre a radius up
+        points = [u * r + [0.0, 0.0, z_touch + 0.08], u * r + [0.0, 0.0, z_touch]]
+        n = max(2, int(math.ceil(abs(r_end - r) / 0.02)))
+        points += [u * rr + [0.0, 0.0, z_touch] for rr in np.linspace(r, r_end, n + 1)[1:]]
+        points.append(u * r_end + [0.0, 0.0, z_touch + 0.15])
+        q, out = self.twin.arm.read().q, []
+        for pw in points:
+            q, err, _ = tool_down_ik(self.twin.world_to_wam(pw), q)
+            if err > P.floor_reach_error:
+                return None
+            out.append(q)
+        return out
 
     def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
         s = _PreparedSearch(self, region, mode)
@@ -1020,7 +1062,8 @@ class CatchGame:
         def settle_poll(t):
             if t < ctx["settle_until"] or t < self._path_end:
                 return None
-            ctx["attempts"] += 1
+            if not ctx.pop("raked", False):  # a rake is not a pick-up attempt
+                ctx["attempts"] += 1
             if ctx["attempts"] > P.max_floor_attempts:
                 return m.fail(t, f"ball not picked up from the floor in {P.max_floor_attempts} attempts")
             ctx["moved_away"] = False
@@ -1044,6 +1087,11 @@ class CatchGame:
                                  f"the hand cannot get down past its walls")
             if not ok:
                 near = ": too near the pedestal for the hand to get down" if r_base < 0.3 else ""
+                if bin_name is None and rec.rakes < P.max_rakes:
+                    ctx["rake"] = self.rake_poses(ctx["p_floor_world"])
+                    if ctx["rake"] is not None:
+                        rec.events.append((t, f"raking the ball {r_base:.2f} m from the base toward the reach"))
+                        return "rake"
                 return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base{near}; "
                                  f"seen by the eyes {where})")
             self.cue(t, "found it")
@@ -1093,6 +1141,32 @@ class CatchGame:
 
         def away_poll(t):
             return "floor_search" if self.arm_arrived(t, 0.05) else None
+
+        def rake_enter(t):
+            st("rake")
+            rec.rakes += 1
+            ctx["raked"] = True
+            self.talon.close(t)  # the fingertips closed: one rounded tool
+            self._hand_fn = self.talon.update
+            above, touch, *stroke = ctx["rake"]
+            ctx["rake_moves"] = [(above, 2.0), (touch, 1.0), (np.array(stroke[:-1]), P.rake_time), (stroke[-1], 1.0)]
+            ctx["rake_next"] = t
+
+        def rake_poll(t):
+            if t < ctx["rake_next"] or not self.arm_arrived(t, 0.05):
+                return None
+            if not ctx["rake_moves"]:
+                return "settle"
+            goal, duration = ctx["rake_moves"].pop(0)
+            if goal.ndim == 2:  # the stroke: one path through its waypoints
+                q0 = self._q_desired_now(t)
+                jp = JointPath(np.vstack([q0, goal]), t, duration)
+                self._path = lambda tt, jp=jp: jp.sample(min(tt, jp.end()))
+                self._path_end, self._path_goal = jp.end(), goal[-1]
+            else:
+                self.move_arm(goal, duration)
+            ctx["rake_next"] = t + duration
+            return None
 
         def to_pick_enter(t):
             st("to_pick")
@@ -1147,7 +1221,10 @@ class CatchGame:
             if res.cause is not None:
                 return "settle"
             q_fingers = tw.hand.read().q[1:]
-            if float(np.min(q_fingers)) <= P.finger_held_q:
+            # nothing between them: both fingers closed past finger_held_q. A ball lifted off-centre
+            # stops one finger and lets the other close past it (e.g. [-0.19, 0.62] rad at 0.77 m
+            # out, measured in the twin): held, and the eyes' check at the zero pose decides
+            if float(np.max(q_fingers)) <= P.finger_held_q:
                 rec.events.append((t, f"grasp: the fingers closed on nothing ({np.round(q_fingers, 2).tolist()} rad; "
                                        f"ball at {np.round(tw.ball_position(), 3).tolist()}, truth)"))
                 return "settle"
@@ -1181,6 +1258,7 @@ class CatchGame:
             "floor_search": State("floor_search", P.floor_search_timeout, floor_poll, floor_enter),
             "arm_away": State("arm_away", P.arm_away_timeout, away_poll, away_enter),
             "outer_search": State("outer_search", P.floor_search_timeout, outer_poll, outer_enter),
+            "rake": State("rake", P.rake_timeout, rake_poll, rake_enter, way_home="settle"),
             "to_pick": State("to_pick", P.arm_away_timeout, to_pick_poll, to_pick_enter, way_home="pick"),
             "pick": State("pick", P.pick_timeout, pick_poll, pick_enter),
             "recover": State("recover", P.recover_timeout, recover_poll, recover_enter, way_home=STUCK),

@@ -8,6 +8,7 @@ from ``sim.thrower.sample_toss`` with a seed drawn from the game's seed, so
 a round can be replayed (``activecatch catch --seed TOSS_SEED`` shows the
 same toss). Writes ``summary.json`` (``rounds``, ``catches``,
 ``floor_recoveries``, ``set_downs`` (caught balls set down and picked up again, centred),
+``rakes`` (strokes that rolled a ball lying out of the floor reach toward it),
 ``throws_back_reached``, ``stuck``: [{round, cause, kind}],
 ``stuck_by_kind`` (``behaviours.game.CAUSE_KINDS``: a ball out of the arm's floor reach
 or in a sorting bin is said so, apart from one not found or not picked up),
@@ -135,6 +136,7 @@ def run(out_dir, rounds: int = 10, seed: int = 0, policy: str = "improved", audi
         "robot_says_caught": sum(bool(r["robot_says_caught"]) for r in records),
         "floor_recoveries": sum(bool(r["floor_recovered"]) and bool(r["thrown_back"]) for r in records),
         "set_downs": sum(bool(r["set_down"]) for r in records),
+        "rakes": sum(int(r["rakes"]) for r in records),
         "throws_back": sum(bool(r["thrown_back"]) for r in records),
         "throws_back_reached": sum(bool(r["reached_thrower"]) for r in records),
         "stuck": [{"round": r["round"], "cause": r["cause"], "kind": cause_kind(r["cause"])}
