@@ -746,6 +746,14 @@ class CatchGame:
                 return f"bin{k}"
         return None
 
+    def _ik_starts(self, p_wam) -> list[np.ndarray]:
+        """Starts for ``tool_down_ik`` over a floor point (choose: the game's home pose, the grasp's
+        own facing start, the straight-up zero and the present pose)."""
+        lo, hi = DEFAULT.wam.lower[0], DEFAULT.wam.upper[0]
+        az = math.atan2(p_wam[1], p_wam[0]) + math.pi
+        az = (az + math.pi) % (2 * math.pi) - math.pi
+        return [self.q_home, np.array([min(max(az, lo), hi), 1.0, 0.0, 1.4]), WAM_ZERO, self.twin.arm.read().q]
+
     def _above_poses(self, p_world, radius: float = DEFAULT.ball.radius) -> list[tuple[np.ndarray, float, float]]:
         """Poses 0.2 m above the ball (the grasp's "move above", Fig. 3-12), solved by
         ``tool_down_ik`` as ``GraspController.grasp`` solves them, from several starts
@@ -756,12 +764,8 @@ class CatchGame:
         floor_z = -DEFAULT.room.wam_base_height
         p_grasp = np.array([p[0], p[1], floor_z + max(radius - GRASP_DEPTH, 0.012)])
         lo, hi = np.array(DEFAULT.wam.lower), np.array(DEFAULT.wam.upper)
-        az = math.atan2(p[1], p[0]) + math.pi
-        az = (az + math.pi) % (2 * math.pi) - math.pi
-        starts = [self.q_home, np.array([np.clip(az, lo[0], hi[0]), 1.0, 0.0, 1.4]), WAM_ZERO,
-                  self.twin.arm.read().q]
         out = []
-        for q0 in starts:
+        for q0 in self._ik_starts(p):
             q_a, e_a, _ = tool_down_ik(p_grasp + [0.0, 0.0, 0.2], q0)
             q_d, e_d, _ = tool_down_ik(p_grasp, q_a)
             margin = float(min(np.min(q_a - lo), np.min(hi - q_a), np.min(q_d - lo), np.min(hi - q_d)))
@@ -789,8 +793,9 @@ class CatchGame:
     def rake_poses(self, p_world, radius: float = DEFAULT.ball.radius) -> list[np.ndarray] | None:
         """Joint waypoints of a rake of the ball at ``p_world`` (world, on the floor): above its top,
         the closed fingertips pressed on its top, a straight stroke of ``rake_stroke`` (2 cm steps)
-        along the line to the base toward ``rake_goal_radius``, and up. None when a pose of it is
-        not within ``floor_reach_error`` (``tool_down_ik``)."""
+        along the line to the base toward ``rake_goal_radius``, and up, each solved by ``tool_down_ik``
+        from the last (the first from :meth:`_ik_starts`). None when no start gives every pose
+        within ``floor_reach_error``."""
         P = self.params
         p = np.asarray(p_world, float)
         r = math.hypot(p[0], p[1])
@@ -803,13 +808,16 @@ class CatchGame:
         n = max(2, int(math.ceil(abs(r_end - r) / 0.02)))
         points += [u * rr + [0.0, 0.0, z_touch] for rr in np.linspace(r, r_end, n + 1)[1:]]
         points.append(u * r_end + [0.0, 0.0, z_touch + 0.15])
-        q, out = self.twin.arm.read().q, []
-        for pw in points:
-            q, err, _ = tool_down_ik(self.twin.world_to_wam(pw), q)
-            if err > P.floor_reach_error:
-                return None
-            out.append(q)
-        return out
+        for q in self._ik_starts(self.twin.world_to_wam(points[0])):  # each pose from the last
+            out = []
+            for pw in points:
+                q, err, _ = tool_down_ik(self.twin.world_to_wam(pw), q)
+                if err > P.floor_reach_error:
+                    break
+                out.append(q)
+            else:
+                return out
+        return None
 
     def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
         s = _PreparedSearch(self, region, mode)
@@ -823,7 +831,9 @@ class CatchGame:
         tw, P = self.twin, self.params
         rec = RoundRecord(r, int(toss.seed), tw.time)
         m = Machine()
-        ctx: dict = {"attempts": 0}
+        # "missed": the ball reached the floor other than by a set-down (a miss, a drop, or a round
+        # begun with it there), so picking it up is a floor recovery
+        ctx: dict = {"attempts": 0, "missed": start == "settle"}
         actor = ShiftedThrowerActor(toss, tw.ix, tw.dt)
         tw.thrower = actor
         if start != "ready":  # the ball is elsewhere already (on the floor): the thrower stands empty-handed
@@ -921,6 +931,7 @@ class CatchGame:
             self._hand_fn = self.talon.update
             if held and held_at_edges(t, q_fingers, P, rec):
                 return "set_down"
+            ctx["missed"] = ctx["missed"] or not held
             return "to_zero" if held else "settle"
 
         def catching_timeout_poll(t):
@@ -967,11 +978,12 @@ class CatchGame:
                 rec.events.append((t, f"eyes see the ball {d:.3f} m from the hand"))
                 if d <= P.verify_radius:
                     rec.verified_in_hand = True
-                    rec.floor_recovered = bool(ctx.get("picked")) and not rec.set_down
+                    rec.floor_recovered = bool(ctx.get("picked")) and ctx["missed"]
                     if not rec.set_down and held_at_edges(t, tw.hand.read().q[1:], P, rec):
                         return "set_down"
                     return "throw"
             rec.events.append((t, f"the eyes do not see the ball in the hand ({len(pts)} stereo samples)"))
+            ctx["missed"] = True  # dropped
             return "settle"
 
         # toss it back -----------------------------------------------------------------------------
