@@ -99,7 +99,9 @@ class CatchPolicy:
     fit_lift: bool = False
     path: str = "cubic"  # "cubic" (catching, 4.5.2) or "filter" (snatching, 4.5.1)
     # how the boards' colour is trained (2.3): "one_pose", the ball shown up close to camera 1, or
-    # "volume", shown to both cameras at points spread over the flight (sim.vision_link; not in the thesis)
+    # "volume", shown to both cameras at points spread over the flight (sim.vision_link; not in the thesis).
+    # The thesis policy does worse with "volume" (34 against 45 of 100, seeds 300-399; 40 with true positions):
+    # the one-pose table's low centroid offsets part of its drag-free parabola's error
     colour_training: str = "one_pose"
     # "planar" (eqs. 3.29-3.31) or "planar_joints", the eyes' joint errors fitted too (CALIBRATIONS)
     calibration: str = "planar"
