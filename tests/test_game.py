@@ -162,6 +162,14 @@ def test_the_finger_encoders_tell_a_ball_held_at_the_fingers_edges():
     assert rec.events and rec.events[0][0] == 2.0 and "edges" in rec.events[0][1]
 
 
+def test_the_finger_encoders_tell_something_held_from_an_empty_hand():
+    P = G.GAME
+    assert G.holds_something([0.02, 0.03], P)  # round the ball, centred
+    assert G.holds_something([-0.19, 0.62], P)  # off-centre: one finger past, the other stopped by the ball
+    assert not G.holds_something([-0.29, -0.3], P)  # both at the squeeze target: empty
+    assert not G.holds_something([P.finger_held_q, P.finger_held_q - 0.1], P)
+
+
 def _hold_ball_at_zero_pose(game, dy):
     """The arm at its vertical zero pose with the ball pinched ``dy`` (m) off the grasp centre
     across the fingers' width, as a catch leaves it (set up with gravity off while they close)."""

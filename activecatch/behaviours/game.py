@@ -93,6 +93,14 @@ STUCK, DONE = "stuck", "done"
 CAUSE_KINDS = ("out of reach", "in a bin", "not found", "pick-up failed", "time-out", "other")
 
 
+def holds_something(q_fingers, params: "GameParams") -> bool:
+    """The finger encoders' verdict on a closed hand: something is between the fingers unless
+    both closed past ``finger_held_q``. A ball held off-centre stops one finger and lets the other
+    close past it (e.g. [-0.19, 0.62] rad for a ball lifted 0.77 m out, and a caught ball the game
+    once dropped as a miss, measured in the twin); the eyes' check at the zero pose then decides."""
+    return float(np.max(np.asarray(q_fingers, float))) > params.finger_held_q
+
+
 def held_at_edges(t: float, q_fingers, params: "GameParams", rec: "RoundRecord | None" = None) -> bool:
     """Whether the finger encoders' angles (rad) say a held ball is pinched at the fingers' edges,
     off-centre across their width (``GameParams.edge_grip_q``); said in ``rec``'s events if so."""
@@ -240,9 +248,9 @@ class GameParams:
     #: eyes' check of the ball in the hand: triangulated within this of the end point
     #: (choose: ball radius + finger span + calibration error, ~3.3 residuals)
     verify_radius: float = 0.10
-    #: fingers stopped above this angle hold something (rad, choose: empty they close to
+    #: a finger stopped above this angle holds something (rad, choose: empty they close to
     #: the squeeze target, -0.3 rad, control.talon_servo; round the 6.5 cm ball they
-    #: stop near 0, measured in the twin)
+    #: stop near 0, measured in the twin; see :func:`holds_something`)
     finger_held_q: float = -0.15
     #: a caught ball held with the fingers' mean angle below this (rad) is pinched at their edges,
     #: off-centre across their 3 cm width, and the move to the zero pose or a throw's swing pulls it
@@ -918,7 +926,7 @@ class CatchGame:
             self._watch_fns.clear()
             rec.caught = bool(judge.held()) if judge is not None else False
             q_fingers = tw.hand.read().q[1:]
-            held = ctx["catcher"].talon.closing and float(np.min(q_fingers)) > P.finger_held_q
+            held = ctx["catcher"].talon.closing and holds_something(q_fingers, P)
             rec.robot_says_caught = bool(held)
             if not held:
                 log = ctx["catcher"].log
@@ -1233,10 +1241,7 @@ class CatchGame:
             if res.cause is not None:
                 return "settle"
             q_fingers = tw.hand.read().q[1:]
-            # nothing between them: both fingers closed past finger_held_q. A ball lifted off-centre
-            # stops one finger and lets the other close past it (e.g. [-0.19, 0.62] rad at 0.77 m
-            # out, measured in the twin): held, and the eyes' check at the zero pose decides
-            if float(np.max(q_fingers)) <= P.finger_held_q:
+            if not holds_something(q_fingers, P):
                 rec.events.append((t, f"grasp: the fingers closed on nothing ({np.round(q_fingers, 2).tolist()} rad; "
                                        f"ball at {np.round(tw.ball_position(), 3).tolist()}, truth)"))
                 return "settle"
