@@ -266,9 +266,6 @@ class GameParams:
     set_down_height: float = 0.04
     toss_delay: float = 0.3  # s from "found" to the thrower starting the swing (choose)
     settle_time: float = 1.2  # s for a missed ball to come to rest before the floor search (choose)
-    #: s the arm keeps still while the hand opens before it goes to the zero pose (choose: the Talon
-    #: opens in ~0.33 s, 2.1.3, then a ball lying on it has time to roll off)
-    settle_hold: float = 0.6
     # state time-outs, s (choose: each a few times what the state needs in the twin)
     ready_timeout: float = 40.0
     wait_toss_margin: float = 1.0  # after the expected release
@@ -1079,19 +1076,10 @@ class CatchGame:
             st("settle")
             self.talon.open()
             self._hand_fn = self.talon.update
-            # the arm keeps still while the hand opens: a ball left lying on the hand (one the twin's
-            # judge counted as held with both fingers closed past it) drops here, inside the reach,
-            # instead of being flung by the move to the zero pose
-            self.move_arm(self._q_desired_now(t), 0.05)
-            ctx["settle_zero_at"] = t + P.settle_hold
-            ctx["settle_until"] = t + P.settle_hold + P.settle_time
+            self.move_arm(WAM_ZERO, 1.5)
+            ctx["settle_until"] = t + P.settle_time
 
         def settle_poll(t):
-            if ctx["settle_zero_at"] is not None:
-                if t >= ctx["settle_zero_at"]:
-                    ctx["settle_zero_at"] = None
-                    self.move_arm(WAM_ZERO, 1.5)
-                return None
             if t < ctx["settle_until"] or t < self._path_end:
                 return None
             if not ctx.pop("raked", False):  # a rake is not a pick-up attempt
@@ -1283,7 +1271,7 @@ class CatchGame:
             "set_down": State("set_down", P.set_down_timeout, set_down_poll, set_down_enter, way_home="settle"),
             "flight": State("flight", P.flight_timeout, flight_poll, lambda t: st("flight"), way_home="flight_end"),
             "flight_end": State("flight_end", 1.0, finish_flight),
-            "settle": State("settle", P.settle_hold + P.settle_time + 4.0, settle_poll, settle_enter),
+            "settle": State("settle", P.settle_time + 4.0, settle_poll, settle_enter),
             "floor_search": State("floor_search", P.floor_search_timeout, floor_poll, floor_enter),
             "arm_away": State("arm_away", P.arm_away_timeout, away_poll, away_enter),
             "outer_search": State("outer_search", P.floor_search_timeout, outer_poll, outer_enter),
