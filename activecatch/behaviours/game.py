@@ -710,15 +710,17 @@ class CatchGame:
         return self.twin.arm.read().q
 
     def move_arm(self, q_goal, duration: float) -> None:
-        """Minimum-jerk joint move from the present set point (or the encoders)."""
+        """Minimum-jerk joint move from the present set point (or the encoders) to ``q_goal`` (4,),
+        or through waypoints (K, 4) to the last of them (``JointPath``)."""
         t = self.twin.time
         q0 = self._q_desired_now(t)
         if self._arm_fn != self._mover_tick:
             self._mover_ctrl = self.make_controller(self.params.mover_controller)
-        jp = JointPath(np.array([q0, np.asarray(q_goal, float)]), t, max(duration, 1e-3))
+        goal = np.atleast_2d(np.asarray(q_goal, float))
+        jp = JointPath(np.vstack([q0, goal]), t, max(duration, 1e-3))
         self._path = lambda tt, jp=jp: jp.sample(min(tt, jp.end()))
         self._path_end = jp.end()
-        self._path_goal = np.asarray(q_goal, float)
+        self._path_goal = goal[-1].copy()
         self._arm_fn = self._mover_tick
 
     def arm_arrived(self, t: float, tol: float = 0.05) -> bool:
@@ -764,9 +766,8 @@ class CatchGame:
 
     def _above_poses(self, p_world, radius: float = DEFAULT.ball.radius) -> list[tuple[np.ndarray, float, float]]:
         """Poses 0.2 m above the ball (the grasp's "move above", Fig. 3-12), solved by
-        ``tool_down_ik`` as ``GraspController.grasp`` solves them, from several starts
-        (choose: the game's home pose, the grasp's own facing start, the straight-up zero
-        and the present pose): [(q_above, position error m, room to the joint limits rad)],
+        ``tool_down_ik`` as ``GraspController.grasp`` solves them, from each of
+        :meth:`_ik_starts`: [(q_above, position error m, room to the joint limits rad)],
         the error the larger of the above and the down (grasp point) pose's."""
         p = self.twin.world_to_wam(np.asarray(p_world, float))
         floor_z = -DEFAULT.room.wam_base_height
@@ -1178,13 +1179,7 @@ class CatchGame:
             if not ctx["rake_moves"]:
                 return "settle"
             goal, duration = ctx["rake_moves"].pop(0)
-            if goal.ndim == 2:  # the stroke: one path through its waypoints
-                q0 = self._q_desired_now(t)
-                jp = JointPath(np.vstack([q0, goal]), t, duration)
-                self._path = lambda tt, jp=jp: jp.sample(min(tt, jp.end()))
-                self._path_end, self._path_goal = jp.end(), goal[-1]
-            else:
-                self.move_arm(goal, duration)
+            self.move_arm(goal, duration)  # the stroke: one path through its waypoints
             ctx["rake_next"] = t + duration
             return None
 

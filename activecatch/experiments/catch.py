@@ -84,7 +84,7 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
         r = stereo.triangulate_by(triangulation, q, room.half_baseline, offsets)
         return r.p if r.valid else None
 
-    q_meas, wam_meas = [], []
+    q_meas, feg_meas, wam_meas = [], [], []
     for p in calibration_points_wam():
         p_feg = room.world_to_feg(room.wam_to_world(p))
         q_true = stereo.aim_general(p_feg, room.half_baseline, offsets)
@@ -92,12 +92,14 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
             continue
         noise = rng.normal(0.0, centroid_noise_px, 4) * np.array([1 / cam.fy, 1 / cam.fx, 1 / cam.fy, 1 / cam.fx])
         q_rep = errors.reported_from_true(q_true.q + noise)
-        if to_feg(q_rep) is not None:
+        p_seen = to_feg(q_rep)
+        if p_seen is not None:
             q_meas.append(q_rep)
+            feg_meas.append(p_seen)
             wam_meas.append(p + rng.normal(0.0, wam_noise, 3))
     q_meas, wam_meas = np.array(q_meas), np.array(wam_meas)
     if method == "planar":
-        R, t = fit_planar(np.array([to_feg(q) for q in q_meas]), wam_meas)
+        R, t = fit_planar(np.array(feg_meas), wam_meas)
         cal = Calibration(R, t, offsets)
     else:
         R, t, joints = fit_planar_with_joints(q_meas, wam_meas, to_feg)
