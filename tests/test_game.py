@@ -170,11 +170,12 @@ def test_the_finger_encoders_tell_something_held_from_an_empty_hand():
     assert not G.holds_something([P.finger_held_q, P.finger_held_q - 0.1], P)
 
 
-def _hold_ball_at_zero_pose(game, dy):
-    """The arm at its vertical zero pose with the ball pinched ``dy`` (m) off the grasp centre
-    across the fingers' width, as a catch leaves it (set up with gravity off while they close)."""
+def _hold_ball(game, dy, q_arm=G.WAM_ZERO):
+    """The arm at ``q_arm`` (the vertical zero pose unless given) with the ball pinched ``dy`` (m) off
+    the grasp centre across the fingers' width, as a catch leaves it (set up with gravity off while
+    they close); returns the ball's centre in the palm's frame."""
     tw = game.twin
-    tw.data.qpos[tw.ix.wam_qpos] = G.WAM_ZERO
+    tw.data.qpos[tw.ix.wam_qpos] = q_arm
     tw.data.qpos[tw.ix.talon_qpos] = (0.8, 0.35, 0.35)
     mujoco.mj_forward(tw.model, tw.data)
     tw.arm.reset_sensors()
@@ -187,7 +188,7 @@ def _hold_ball_at_zero_pose(game, dy):
     tw.data.qvel[va:va + 6] = 0.0
     mujoco.mj_forward(tw.model, tw.data)
     game._arm_fn = None
-    game.move_arm(G.WAM_ZERO, 0.1)
+    game.move_arm(q_arm, 0.1)
     game.talon = type(game.talon)(tw.hand, device_servo=True)
     game.talon.close(tw.time)
     game._hand_fn = game.talon.update
@@ -200,10 +201,48 @@ def _hold_ball_at_zero_pose(game, dy):
     return R.T @ (tw.ball_position() - tw.data.site_xpos[centre])
 
 
+def _judge(tw):
+    from activecatch.experiments.catch import GraspJudge, _geom_ids
+
+    f1, f2 = _geom_ids(tw.model, "talon_finger1"), _geom_ids(tw.model, "talon_finger2")
+    return GraspJudge(tw, f1, f2, mujoco.mj_name2id(tw.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre"))
+
+
+def test_the_judge_calls_a_ball_squeezed_between_the_fingers_held():
+    game = _game()
+    tw = game.twin
+    _hold_ball(game, 0.0)
+    judge = _judge(tw)
+    while judge.window > len(judge.v_rel) * tw.dt:
+        tw.loop.run_until(tw.time + tw.dt)
+        judge.sample()
+    assert judge.held()
+
+
+def test_the_judge_wants_both_fingers_at_once_not_each_in_turn(monkeypatch):
+    """A ball carried against one finger's side, the fingers closed past it, that brushed the other
+    in passing moves with the hand and touched both fingers, but was never squeezed between them."""
+    import activecatch.experiments.catch as catch
+
+    tw = _game().twin  # at rest: the ball moves with the (still) hand
+    judge = _judge(tw)
+    fingers = judge.f1 | judge.f2
+    script = iter([judge.f1] * 40 + [judge.f2] * 2 + [judge.f1] * 40)
+    monkeypatch.setattr(catch, "_ball_contacts", lambda twin, geoms: next(script) if geoms == fingers else set())
+    for _ in range(82):
+        judge.sample()
+    assert not judge.held()
+    judge2 = _judge(tw)
+    script = iter([judge.f1 | judge.f2] * 60 + [judge.f1] * 22)  # rattling: squeezed most of the time
+    for _ in range(82):
+        judge2.sample()
+    assert judge2.held()
+
+
 @pytest.mark.parametrize("dy, set_down", [(0.025, True), (0.0, False)])
 def test_a_ball_held_at_the_fingers_edges_is_set_down_and_picked_up_again_centred(dy, set_down):
     game = _game()
-    off = _hold_ball_at_zero_pose(game, dy)
+    off = _hold_ball(game, dy)
     assert abs(off[1] - dy) < 0.004  # held where it was put
     rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="to_zero")
     states = [s for _, s in rec.trace]
@@ -332,6 +371,25 @@ def test_a_ball_out_of_the_floor_reach_is_raked_in_and_picked_up(xy):
     assert rec.status == G.DONE and rec.floor_recovered and rec.thrown_back, rec.events
 
 
+def test_a_ball_whose_descent_stops_short_at_the_reach_edge_is_raked_in():
+    """0.82 m out toward world -y the reach test lets the ball through, but the tilted hand's lower
+    finger meets the foam and the descent stops short (seen in a 50-round game, three times in a
+    row): the next attempt rakes the ball in instead, and the one after picks it up."""
+    game = _game()
+    tw = game.twin
+    p = np.array([0.04, -0.822, DEFAULT.ball.radius])
+    assert game.floor_reach(p)[0]
+    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
+    tw.data.qpos[qa:qa + 3] = p
+    tw.data.qvel[va:va + 6] = 0.0
+    mujoco.mj_forward(tw.model, tw.data)
+    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="settle")
+    states = [s for _, s in rec.trace]
+    assert any("timeout: descend" in e for _, e in rec.events)
+    assert states.index("rake") > states.index("pick")
+    assert rec.status == G.DONE and rec.rakes == 1 and rec.floor_recovered and rec.thrown_back, rec.events
+
+
 def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():
     game = _game()
     assert game.rake_poses(np.array([1.1, 0.0, DEFAULT.ball.radius])) is None
@@ -342,6 +400,47 @@ def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():
 
     p_end = game.twin.config.room.wam_to_world(endpoint(poses[-2]))
     assert math.hypot(p_end[0], p_end[1]) == pytest.approx(math.hypot(0.86, 0.1) - G.GAME.rake_stroke, abs=0.01)
+
+
+def _far_pose(game, r=0.9, z_wam=0.1):
+    """Joints putting the end point ``r`` out toward the thrower (WAM -x), ``z_wam`` above the base."""
+    from activecatch.kinematics.wam_ik import position_ik
+
+    res = position_ik(np.array([-r, 0.0, z_wam]), game.q_home)
+    assert res.success
+    return res.q
+
+
+def test_bring_in_poses_carry_the_hand_in_at_its_height_only_from_far_out():
+    from activecatch.kinematics.wam import endpoint
+
+    game = _game()
+    q_far = _far_pose(game)
+    poses = game.bring_in_poses(q_far)
+    assert poses is not None and poses.shape[1] == 4
+    p0 = endpoint(q_far)
+    ends = np.array([endpoint(q) for q in poses])
+    r = np.hypot(ends[:, 0], ends[:, 1])
+    assert np.all(np.diff(r) < 0) and r[-1] == pytest.approx(G.GAME.bring_in_radius, abs=1e-4)
+    np.testing.assert_allclose(ends[:, 2], p0[2], atol=1e-4)  # at its height
+    np.testing.assert_allclose(ends[:, 0] * p0[1] - ends[:, 1] * p0[0], 0.0, atol=1e-4)  # along the line to the base
+    assert np.max(np.abs(np.diff(np.vstack([q_far, poses]), axis=0))) < 0.15  # small steps, one branch
+    assert game.bring_in_poses(_far_pose(game, r=0.7)) is None
+
+
+def test_a_ball_held_far_out_comes_in_with_the_hand():
+    from activecatch.kinematics.wam import endpoint
+
+    game = _game()
+    tw = game.twin
+    q_far = _far_pose(game)
+    assert np.linalg.norm(_hold_ball(game, 0.0, q_far)) < 0.03  # held, out at 0.9 m
+    game.move_arm(game.bring_in_poses(q_far), G.GAME.bring_in_time)
+    tw.loop.run_until(game._path_end + 0.3)
+    assert game.arm_arrived(tw.time)
+    p_hand = tw.config.room.wam_to_world(endpoint(tw.arm.read().q))
+    assert math.hypot(p_hand[0], p_hand[1]) == pytest.approx(G.GAME.bring_in_radius, abs=0.02)
+    assert np.linalg.norm(tw.ball_position() - p_hand) < 0.05  # still in the hand
 
 
 def test_a_short_seeded_game_with_a_forced_miss_runs_to_the_end(tmp_path):

@@ -86,6 +86,7 @@ from activecatch.behaviours.search import FLOOR, FOUND, GENERAL, OBSTRUCTED, Eye
 from activecatch.config import DEFAULT
 from activecatch.geometry import gimbal as gg
 from activecatch.kinematics import wam as wam_kin
+from activecatch.kinematics.wam_ik import position_ik
 from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fly_with_drag
 
 STUCK, DONE = "stuck", "done"
@@ -313,6 +314,15 @@ class GameParams:
     rake_stroke: float = 0.25
     rake_goal_radius: float = 0.55
     rake_time: float = 2.5  # s for the stroke (choose)
+    #: a hand that ends a catch attempt farther than ``bring_in_beyond`` from the base (horizontally, m)
+    #: first comes in, at its height and still closed, to ``bring_in_radius``, before it opens or turns
+    #: up: a ball left lying on it (carried against a finger's side, or pinched at the fingers' edges)
+    #: then falls where the floor reach (~0.25-0.83 m) can pick it up (choose: on seed 5 of a
+    #: 50-round game a ball carried beside a finger after a catch 0.97 m out fell to 1.00 m when the
+    #: hand opened there, out of any reach)
+    bring_in_beyond: float = 0.75
+    bring_in_radius: float = 0.6
+    bring_in_time: float = 1.5  # s (choose: ~0.25 m/s, gentle on a ball lying loose on the hand)
     #: an away pose clears a sight line when every point of the straight arm is this far from it
     #: (m, choose: the arm's ~6 cm radius plus the ball's radius plus a margin)
     away_clearance: float = 0.15
@@ -828,6 +838,27 @@ class CatchGame:
                 return out
         return None
 
+    def bring_in_poses(self, q_arm) -> np.ndarray | None:
+        """Joint waypoints (K, 4) carrying the end point from where ``q_arm`` puts it horizontally in
+        along the line to the base, at its height (at least 0.15 m above the foam), to
+        ``bring_in_radius``, in 2 cm steps, each solved by ``position_ik`` from the last. None when the
+        end point is within ``bring_in_beyond`` of the base, or no step solves."""
+        P = self.params
+        p = wam_kin.endpoint(np.asarray(q_arm, float))
+        r = math.hypot(p[0], p[1])
+        if r <= P.bring_in_beyond:
+            return None
+        z = max(float(p[2]), -DEFAULT.room.wam_base_height + 0.15)
+        n = max(2, int(math.ceil((r - P.bring_in_radius) / 0.02)))
+        q, out = np.asarray(q_arm, float), []
+        for rr in np.linspace(r, P.bring_in_radius, n + 1)[1:]:
+            res = position_ik(np.array([p[0] * rr / r, p[1] * rr / r, z]), q)
+            if not res.success:
+                break
+            q = res.q
+            out.append(q)
+        return np.array(out) if out else None
+
     def _search(self, region: SearchRegion, mode: str) -> "_PreparedSearch":
         s = _PreparedSearch(self, region, mode)
         self._set_eyes(s.update)
@@ -939,9 +970,22 @@ class CatchGame:
             self.move_arm(self.twin.arm.read().q, 0.2)  # take the arm over from the catcher, where it is
             self._hand_fn = self.talon.update
             if held and held_at_edges(t, q_fingers, P, rec):
-                return "set_down"
-            ctx["missed"] = ctx["missed"] or not held
-            return "to_zero" if held else "settle"
+                nxt = "set_down"
+            else:
+                ctx["missed"] = ctx["missed"] or not held
+                nxt = "to_zero" if held else "settle"
+            poses = self.bring_in_poses(tw.arm.read().q)
+            if poses is None:
+                return nxt
+            ctx["bring_in"], ctx["after_bring_in"] = poses, nxt
+            return "bring_in"
+
+        def bring_in_enter(t):
+            st("bring_in")
+            self.move_arm(ctx["bring_in"], P.bring_in_time)  # the hand as the catch left it, closed or not
+
+        def bring_in_poll(t):
+            return ctx["after_bring_in"] if self.arm_arrived(t, 0.05) else None
 
         def catching_timeout_poll(t):
             return catching_poll(t)
@@ -1106,13 +1150,17 @@ class CatchGame:
             if ok and bin_name is not None:
                 return m.fail(t, f"ball in (or against) a sorting bin ({bin_name}, {r_base:.2f} m from the base): "
                                  f"the hand cannot get down past its walls")
-            if not ok:
-                near = ": too near the pedestal for the hand to get down" if r_base < 0.3 else ""
+            # a descent that stopped short of a ball the reach test let through (at the reach's edge the
+            # lower finger meets the foam first, farther out in some directions than others): rake it in
+            short = ctx.pop("descent_short", False)
+            if not ok or short:
                 if bin_name is None and rec.rakes < P.max_rakes:
                     ctx["rake"] = self.rake_poses(ctx["p_floor_world"])
                     if ctx["rake"] is not None:
                         rec.events.append((t, f"raking the ball {r_base:.2f} m from the base toward the reach"))
                         return "rake"
+            if not ok:
+                near = ": too near the pedestal for the hand to get down" if r_base < 0.3 else ""
                 return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base{near}; "
                                  f"seen by the eyes {where})")
             self.cue(t, "found it")
@@ -1234,6 +1282,7 @@ class CatchGame:
                 p = tw.world_to_wam(ctx["p_floor_world"])
                 return m.fail(t, f"ball out of the arm's reach on the floor ({math.hypot(p[0], p[1]):.2f} m from the base)")
             if res.cause is not None:
+                ctx["descent_short"] = res.cause == "timeout: descend"
                 return "settle"
             q_fingers = tw.hand.read().q[1:]
             if not holds_something(q_fingers, P):
@@ -1260,6 +1309,7 @@ class CatchGame:
             "wait_toss": State("wait_toss", 5.0, wait_poll, wait_enter, way_home="catching"),
             "catching": State("catching", P.catch_timeout, catching_timeout_poll, lambda t: st("catching"),
                               way_home="settle"),
+            "bring_in": State("bring_in", P.bring_in_time + 2.0, bring_in_poll, bring_in_enter, way_home="settle"),
             "to_zero": State("to_zero", P.to_zero_timeout, to_zero_poll, to_zero_enter, way_home="verify"),
             "verify": State("verify", P.verify_timeout, verify_poll, verify_enter, way_home="settle"),
             "throw": State("throw", P.throw_timeout, throw_poll, throw_enter),

@@ -7,8 +7,8 @@ the stack's calibration, made by the thesis's 13-point planar fit (3.3.2) on
 measurements with those errors. It runs the catcher of
 ``behaviours.catching`` until 0.6 s after the close command and judges the
 outcome from the contact physics: a toss is caught when the ball is held
-between the fingers (in contact with both) and moves with the hand 0.5 s
-after the close command, off the floor. Every miss gets a mode.
+between the fingers (in contact with both at once) and moves with the hand
+0.5 s after the close command, off the floor. Every miss gets a mode.
 """
 
 from __future__ import annotations
@@ -316,22 +316,29 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
 class GraspJudge:
     """Whether the hand holds the ball, decided from the contact physics over
     the last ``window`` before the verdict (the ball rattles between closed
-    fingers, so one instant is not enough): it touched both fingers, never
-    the floor, and on average moved with the hand."""
+    fingers, so one instant is not enough): it was squeezed between the fingers,
+    in contact with both at once in at least ``squeezed_fraction`` of the
+    samples, never touched the floor, and on average moved with the hand.
+
+    Touching each finger at some time is not enough: a ball carried against one
+    finger's side, with both fingers closed past it, touches the other in passing
+    (once in 64 samples, seen in a game; a held ball is squeezed in 99-100 % of
+    them, measured over 150 campaign tosses)."""
 
     window = 0.1  # s
+    squeezed_fraction = 0.5
 
     def __init__(self, twin: Twin, f1: set[int], f2: set[int], centre: int):
         self.twin, self.f1, self.f2, self.centre = twin, f1, f2, centre
         self.floor = {mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")}
-        self.touched1 = self.touched2 = self.on_floor = False
+        self.squeezed = 0
+        self.on_floor = False
         self.v_rel: list[np.ndarray] = []
 
     def sample(self) -> None:
         tw = self.twin
         c = _ball_contacts(tw, self.f1 | self.f2)
-        self.touched1 |= bool(c & self.f1)
-        self.touched2 |= bool(c & self.f2)
+        self.squeezed += bool(c & self.f1) and bool(c & self.f2)
         self.on_floor |= bool(_ball_contacts(tw, self.floor))
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(tw.model, tw.data, mujoco.mjtObj.mjOBJ_SITE, self.centre, vel, 0)
@@ -341,7 +348,8 @@ class GraspJudge:
         if not self.v_rel:
             return False
         moves_with_hand = float(np.linalg.norm(np.mean(self.v_rel, axis=0))) < 0.3
-        return self.touched1 and self.touched2 and not self.on_floor and moves_with_hand
+        squeezed = self.squeezed >= self.squeezed_fraction * len(self.v_rel)
+        return squeezed and not self.on_floor and moves_with_hand
 
 
 def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: float | None, toss) -> str:
