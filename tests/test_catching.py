@@ -26,6 +26,8 @@ def test_policies_exist_and_bad_names_are_refused():
         CatchPolicy("x", calibration="rigid_please")
     with pytest.raises(ValueError, match="fit_lift"):
         CatchPolicy("x", fit="parabolic", fit_lift=True)  # the parabola has no lift term
+    with pytest.raises(ValueError, match="stop_clearance"):
+        CatchPolicy("x", stop_clearance=-0.1)
     # the thesis trains and calibrates as written; the improved stack does more of both
     assert (policy("thesis").colour_training, policy("thesis").calibration) == ("one_pose", "planar")
     assert (policy("improved").colour_training, policy("improved").calibration) == ("volume", "planar_joints")
@@ -52,6 +54,26 @@ def test_seeded_toss_runs_through_the_sequence_to_an_outcome():
     # the arm went for the ball: its hand came within a few centimetres of it at the catch time
     i = np.argmin(np.abs(rec.truth["t"] - log.t_catch))
     assert np.linalg.norm(rec.truth["ball"][i] - rec.truth["hand"][i]) < 0.08
+
+
+def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
+    """Toss seed 617 with the true flight: the hand meets the ball 0.62 m above the foam coming down at
+    ~2.8 m/s. Matching its velocity, the braking hand ran its housing into the foam and lost the ball;
+    with the stop test alpha is lowered until the hand stops 0.2 m up, and the ball is held."""
+    import dataclasses
+
+    from activecatch.config import DEFAULT
+
+    floor = -DEFAULT.room.wam_base_height
+    out = {}
+    for clearance in (None, 0.2):
+        pol = dataclasses.replace(policy("improved"), stop_clearance=clearance)
+        rec = simulate_catch(617, "x", oracle=True, policy_obj=pol)
+        z_hand = rec.truth["hand"][:, 2]
+        after = rec.truth["t"] > rec.log.t_catch
+        out[clearance] = (rec.caught, float(z_hand[after].min()) - floor)
+    assert out[None][0] is False and out[None][1] < 0.12  # down at the foam, the ball lost
+    assert out[0.2][0] is True and out[0.2][1] > 0.17
 
 
 def test_same_seed_same_catch():

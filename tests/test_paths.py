@@ -21,6 +21,7 @@ from activecatch.planning.paths import (
     cubic_coefficients,
     plan_cubic_path,
     plan_end_correction,
+    post_catch_lowest_z,
 )
 
 LIM = WorkspaceLimits()
@@ -127,6 +128,23 @@ def test_alpha_one_kept_when_inside_and_zero_flagged_when_hopeless():
     # The arm starts inside the inner cylinder: no alpha helps.
     bad = plan_cubic_path(0.0, [0.0, 0.0, 1.0], [0, 0, 0], 0.5, [0.5, 0.3, 0.0], [1, 0, 0], LIM)
     assert bad.alpha == 0.0 and not bad.within_workspace
+
+
+def test_accept_lowers_alpha_until_the_path_passes_it():
+    t1, t2 = 0.0, 0.5
+    p1, v1, p2, v2 = [0.5, 0.3, 0.1], [0, 0, 0], [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5]
+    assert plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM).alpha == 1.0
+    seen = []
+
+    def slow_enough(path):  # e.g. the hand must stop in time after the catch
+        seen.append(path.alpha)
+        return path.alpha <= 0.5
+
+    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accept=slow_enough)
+    assert path.within_workspace and path.alpha == pytest.approx(0.9**7)  # the first alpha <= 0.5
+    assert seen == pytest.approx([0.9**k for k in range(8)])
+    hopeless = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accept=lambda p: False)
+    assert hopeless.alpha == 0.0 and not hopeless.within_workspace
 
 
 def test_acceleration_limit_reported_and_clamped():
@@ -338,6 +356,27 @@ def test_floor_field_pushes_up_and_keeps_hand_above_floor():
         p, v, _ = on.sample(t)
         if p[2] < z_field - 1e-6:
             assert on.field_acceleration(p, v)[2] > 0.0
+
+
+def test_lowest_stop_is_the_post_catch_paths_lowest_point():
+    # the floor-field case above: the hand comes down fast and low; the lowest point, followed
+    # coarsely until the path stops descending, is that of the path sampled finely
+    C = np.array([[0.0, -2.5, 1.75], [0.0, 0.0, 0.3], [-9.81, 2.905, -0.606125]])
+    path = ball_path_from_constants(C, 0.0)
+    t_c = 0.45
+    prm = PostCatchParams()
+    p_b, v_b = path.predict(t_c)
+    fine = PostCatchPath(path, t_c, prm)
+    z_fine = min(fine.sample(t)[0][2] for t in np.arange(t_c, t_c + 1.0, 0.001))
+    z_low = post_catch_lowest_z(path, t_c, p_b, v_b, prm)
+    assert z_low == pytest.approx(z_fine, abs=0.01)
+    assert prm.floor_z < z_low < p_b[2] - 0.1
+    # slower hands (alpha < 1) stop higher; a hand at rest barely drops (gravity for 0.05 s of matching)
+    zs = [post_catch_lowest_z(path, t_c, p_b, a * v_b, prm) for a in (1.0, 0.6, 0.3, 0.0)]
+    assert zs == sorted(zs)
+    assert p_b[2] - zs[-1] < 0.03
+    # a hand moving up does not come down below the catch point
+    assert post_catch_lowest_z(path, t_c, p_b, np.array([0.0, 0.0, 2.0]), prm) == pytest.approx(p_b[2])
 
 
 def test_radial_field_pushes_away_from_the_base():

@@ -65,6 +65,7 @@ from activecatch.planning.paths import (
     clamp_acceleration,
     plan_cubic_path,
     plan_end_correction,
+    post_catch_lowest_z,
 )
 from activecatch.planning.hand_orientation import SwivelPath, joint_desired_with_swivel, palm_posture
 from activecatch.planning.talon import forearm_angle
@@ -155,6 +156,12 @@ class CatchPolicy:
     forearm_posture: str = "now"
     # keep turning the forearm after the close command (True) or hold it from then (False)
     forearm_until_catch: bool = False
+    # the lowest the desired path of 4.7 may take the hand's grasp centre after the catch, m above
+    # the foam (None: no test, as the thesis). The cubic's alpha is lowered until the hand, matching
+    # the ball for 0.05 s and then braking, stops that high (planning.paths.post_catch_lowest_z), or
+    # within 3 cm below a catch point lower than that. Not in the thesis; 4.7 reports the real arm's
+    # deceleration running into the floor
+    stop_clearance: float | None = None
     # how far the fingers open while waiting, as a fraction of their ~70 deg (2.1.3); the
     # close takes that fraction of the 0.33 s, so close_lead should too (not in the thesis)
     finger_open_fraction: float = 1.0
@@ -178,6 +185,8 @@ class CatchPolicy:
             raise ValueError("fit_lift needs fit 'drag'")
         if self.forearm_posture not in ("now", "catch"):
             raise ValueError(f"forearm_posture must be 'now' or 'catch', got {self.forearm_posture!r}")
+        if self.stop_clearance is not None and not self.stop_clearance >= 0.0:
+            raise ValueError(f"stop_clearance must be None or >= 0 m, got {self.stop_clearance!r}")
         if not self.correction_stop > 0.0:  # a correction must end before the catch time
             raise ValueError(f"correction_stop must be > 0 s, got {self.correction_stop!r}")
         if not 0.0 < self.finger_open_fraction <= 1.0:
@@ -211,8 +220,12 @@ POLICIES: dict[str, CatchPolicy] = {
     # Then (session 5, seeds 300-399 and 600-799, 92 + 180 of 300 before): the boards' colour trained over the
     # flight, both cameras (colour_training "volume": the ball's lamp-side crescent keys, 94 + 181), and the eyes'
     # joint zero and gear-ratio errors fitted in the cross calibration (calibration "planar_joints": 98 + 187)
+    # Then (session 6; 98 + 187 + 193 of seeds 300-399, 600-799, 800-999 before): a third of the true-flight misses
+    # were balls caught and then lost as the braking hand ran its housing into the foam (4.7 reports the same of
+    # the real arm); alpha is lowered until the hand can stop with its grasp centre 0.2 m above the foam
+    # (stop_clearance; the housing is 0.16 m behind it): 100 + 192 + 196, true flight 191 -> 196 of 600-799
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
-                            colour_training="volume", calibration="planar_joints",
+                            colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
@@ -509,7 +522,18 @@ class Catcher:
         pol = self.policy
         return plan_cubic_path(t, self._p_d, self._v_d, t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
                                pol.planner.limits, alpha_factor=pol.replan_alpha_factor,
-                               accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None)
+                               accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None,
+                               accept=None if pol.stop_clearance is None else self._stops_clear)
+
+    def _stops_clear(self, path: CubicPath) -> bool:
+        """Whether the hand, meeting the ball as ``path`` ends, stops after the catch (4.7) no lower
+        than ``stop_clearance`` above the foam, or than 3 cm below a catch point lower than that."""
+        pol = self.policy
+        p2, v2, _ = path.sample(path.t2)
+        z_min = min(pol.post_catch.floor_z + pol.stop_clearance, float(p2[2]) - 0.03)
+        if p2[2] + min(float(v2[2]), 0.0) * 0.3 >= z_min + 0.5:  # far above: no need to follow it
+            return True
+        return post_catch_lowest_z(self._ball_path(), path.t2, p2, v2, pol.post_catch) >= z_min
 
     def _relative_velocity(self, plan: CatchPlan) -> np.ndarray:
         """The ball's expected velocity relative to the hand at the catch, (1 - alpha) v_catch (4.5.2)."""

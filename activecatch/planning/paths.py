@@ -20,7 +20,8 @@ All vectors are in the WAM base frame (m, m/s, m/s^2); times are absolute (s).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -133,6 +134,7 @@ def plan_cubic_path(
     alpha_floor: float = 0.1,
     sample_dt: float = 0.005,
     accel_limit: float | None = None,
+    accept: Callable[[CubicPath], bool] | None = None,
 ) -> CubicPath:
     """Cubic path to the catch point with the largest velocity-matching alpha
     that keeps the sampled path in the workspace (4.5.2, "Concerns").
@@ -148,8 +150,11 @@ def plan_cubic_path(
     ``alpha_floor`` the last try is alpha = 0 (arrive at rest, pure snatch).
     The path is sampled every ``sample_dt`` (ends included) against the outer
     sphere, inner cylinder and floor margin of ``limits`` (not the catch
-    ceiling). If even alpha = 0 leaves the workspace (e.g. the arm starts
-    outside it) the alpha = 0 path is returned with ``within_workspace`` False.
+    ceiling). ``accept``, given, is one more test a path must pass to count as
+    inside (the catcher's: the hand can stop after the catch above the foam,
+    :func:`post_catch_lowest_z`). If even alpha = 0 leaves the workspace (e.g.
+    the arm starts outside it) the alpha = 0 path is returned with
+    ``within_workspace`` False.
     """
     limits = limits if limits is not None else WorkspaceLimits()
     if not (0.0 < alpha_factor < 1.0) or not (0.0 < alpha_floor < 1.0) or not sample_dt > 0.0:
@@ -163,7 +168,7 @@ def plan_cubic_path(
     least_accel: tuple[float, CubicPath] | None = None  # inside, but over the limit
     while True:
         path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
-        inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
+        inside = bool(np.all(limits.contains(path.sample_many(ts)[0]))) and (accept is None or accept(path))
         if inside and accel_limit is None:
             return path
         if inside:
@@ -435,3 +440,20 @@ class PostCatchPath:
         if rest > 1e-12:
             return self._step(self._p, self._v, rest)
         return self._p.copy(), self._v.copy(), self._acceleration(self._p, self._v)
+
+
+def post_catch_lowest_z(ball_path: BallPath, t_catch: float, p_hand, v_hand, params: PostCatchParams | None = None,
+                        *, horizon: float = 0.6, step: float = 0.01) -> float:
+    """The lowest height (z, WAM frame) the desired path of 4.7 takes the hand to after a catch at
+    ``t_catch`` with the hand's desired state (p_hand, v_hand) there: :class:`PostCatchPath`
+    followed, integrated at ``step``, until it stops descending or ``horizon`` s have passed.
+    (Not in the thesis: 4.7 reports that the real arm's deceleration sometimes hit the floor.)"""
+    prm = params if params is not None else PostCatchParams()
+    post = PostCatchPath(ball_path, t_catch, replace(prm, dt=max(prm.dt, step)), hand_state=(p_hand, v_hand))
+    z_low = float(finite_vector(p_hand, 3, "p_hand")[2])
+    for k in range(1, int(math.ceil(horizon / step)) + 1):
+        p, v, _ = post.sample(t_catch + k * step)
+        z_low = min(z_low, float(p[2]))
+        if v[2] >= 0.0 and k * step > prm.match_duration:
+            break
+    return z_low
