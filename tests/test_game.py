@@ -352,21 +352,26 @@ def test_a_ball_near_the_reach_limit_is_picked_up():
     assert tw.ball_position()[2] > 0.5
 
 
+def _play_from_the_floor(game, p_world):
+    """A round begun with the ball at rest at ``p_world`` on the floor: (record, states visited)."""
+    tw = game.twin
+    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
+    tw.data.qpos[qa:qa + 3] = p_world
+    tw.data.qvel[va:va + 6] = 0.0
+    mujoco.mj_forward(tw.model, tw.data)
+    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="settle")
+    return rec, [s for _, s in rec.trace]
+
+
 @pytest.mark.parametrize("xy", [(0.86, 0.10), (0.195, -0.04)])
 def test_a_ball_out_of_the_floor_reach_is_raked_in_and_picked_up(xy):
     """Beyond the arm's floor reach (~0.83 m) or at the pedestal's foot the hand cannot get down
     round the ball, but the closed fingertips reach its top: strokes toward the middle of the reach
     roll it in, and the round goes on as a floor recovery."""
     game = _game()
-    tw = game.twin
     p = np.array([*xy, DEFAULT.ball.radius])
     assert not game.floor_reach(p)[0]
-    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
-    tw.data.qpos[qa:qa + 3] = p
-    tw.data.qvel[va:va + 6] = 0.0
-    mujoco.mj_forward(tw.model, tw.data)
-    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="settle")
-    states = [s for _, s in rec.trace]
+    rec, states = _play_from_the_floor(game, p)
     assert "rake" in states and 1 <= rec.rakes <= G.GAME.max_rakes
     assert rec.status == G.DONE and rec.floor_recovered and rec.thrown_back, rec.events
 
@@ -376,15 +381,9 @@ def test_a_ball_whose_descent_stops_short_at_the_reach_edge_is_raked_in():
     finger meets the foam and the descent stops short (seen in a 50-round game, three times in a
     row): the next attempt rakes the ball in instead, and the one after picks it up."""
     game = _game()
-    tw = game.twin
     p = np.array([0.04, -0.822, DEFAULT.ball.radius])
     assert game.floor_reach(p)[0]
-    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
-    tw.data.qpos[qa:qa + 3] = p
-    tw.data.qvel[va:va + 6] = 0.0
-    mujoco.mj_forward(tw.model, tw.data)
-    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="settle")
-    states = [s for _, s in rec.trace]
+    rec, states = _play_from_the_floor(game, p)
     assert any("timeout: descend" in e for _, e in rec.events)
     assert states.index("rake") > states.index("pick")
     assert rec.status == G.DONE and rec.rakes == 1 and rec.floor_recovered and rec.thrown_back, rec.events
