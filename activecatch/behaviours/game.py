@@ -16,6 +16,11 @@ state has a time-out and a way home:
     from its own sensors: a ball between the fingers stops them short of
     closing (the Talon's finger encoders); the twin's contact physics
     (``GraspJudge``) gives the game's count of real catches.
+``bring_in`` (not in the thesis)
+    a hand that ends the attempt more than ``bring_in_beyond`` from the base
+    first comes in, still closed and at its height, so that a ball left lying
+    on it (beside a finger, or pinched at the fingers' edges) falls, if it
+    falls, inside the floor reach (:meth:`CatchGame.bring_in_poses`).
 ``to_zero``, ``verify``
     caught: the arm goes to its vertical zero position (WAM joints all zero)
     and the eyes look at the hand's end point (forward kinematics of the
@@ -51,7 +56,9 @@ state has a time-out and a way home:
     ``rake`` puts them on the ball's top and drags them toward the middle of the
     reach, so the ball rolls a few centimetres that way (not in the thesis; up to
     ``max_rakes`` strokes, each followed by ``settle`` and a new search,
-    :meth:`CatchGame.rake_poses`). One the fingertips cannot reach, or one in a sorting
+    :meth:`CatchGame.rake_poses`); so is a ball inside the reach whose grasp
+    descent stopped short (the lower finger on the foam at the reach's edge).
+    One the fingertips cannot reach, or one in a sorting
     bin (the lab's layout, 3.5), ends the round stuck with that cause, said so
     (:data:`CAUSE_KINDS`). Else the arm goes to a pose above the ball on the
     branch with room to its joint limits (``to_pick``), the grasp sequence of
