@@ -50,7 +50,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from activecatch.calibration.direct import calibrate_direct, rotation_angle, triangulate_wam
-from activecatch.calibration.fit import fit_errors, fit_planar, fit_rigid
+from activecatch.calibration.fit import fit_planar, fit_rigid
 from activecatch.calibration.joints import fit_planar_with_joints
 from activecatch.config import DEFAULT, WamLimits
 from activecatch.control.hold import WAM_HOLD_GAINS, JointHold
@@ -216,6 +216,18 @@ def true_transform(layout=DEFAULT.room) -> tuple[np.ndarray, np.ndarray]:
     return layout.R_world_wam.T @ layout.R_world_feg, layout.world_to_wam(layout.p_world_feg)
 
 
+def _point_errors(e: np.ndarray) -> dict:
+    """A fit's errors at its points (m): the sum of squares and mean of 3.3.2, the largest, each."""
+    return {"sse_m2": float(np.sum(e * e)), "mean_error_m": float(np.mean(e)), "max_error_m": float(e.max()),
+            "point_errors_m": e.tolist()}
+
+
+def _transform_errors(R, t, R_true, t_true) -> dict:
+    """A fitted FEG-to-WAM transform and how far it is from the twin's (rad, m)."""
+    return {"R_wam_feg": R.tolist(), "p_wam_feg": t.tolist(), "rotation_error_rad": rotation_angle(R, R_true),
+            "translation_error_m": float(np.linalg.norm(t - t_true))}
+
+
 def fit_all(record: dict) -> dict:
     """Planar (with and without the eyes' joint errors), rigid and direct calibrations of one data
     set, with their errors (m^2, m, rad)."""
@@ -225,38 +237,21 @@ def fit_all(record: dict) -> dict:
     out = {"n_points": int(ok.sum())}
     for name, fitter in (("planar", fit_planar), ("rigid", fit_rigid)):
         R, t = fitter(f, w)
-        sse, mean = fit_errors(R, t, f, w)
         e = np.linalg.norm(w - (f @ R.T + t), axis=1)
-        out[name] = {
-            "sse_m2": sse, "mean_error_m": mean, "max_error_m": float(e.max()),
-            "point_errors_m": e.tolist(),
-            "R_wam_feg": R.tolist(), "p_wam_feg": t.tolist(),
-            "rotation_error_rad": rotation_angle(R, R_true),
-            "translation_error_m": float(np.linalg.norm(t - t_true)),
-        }
+        out[name] = _point_errors(e) | _transform_errors(R, t, R_true, t_true)
     if len(q) >= 4:
         def to_feg(qi):
             r = triangulate(qi)
             return r.p if r.valid else None
 
         R, t, joints = fit_planar_with_joints(q, w, to_feg)
-        est = np.array([R @ to_feg(joints.true_from_reported(qi)) + t for qi in q])
-        e = np.linalg.norm(w - est, axis=1)
-        out["planar_joints"] = {
-            "sse_m2": float(np.sum(e * e)), "mean_error_m": float(e.mean()), "max_error_m": float(e.max()),
-            "point_errors_m": e.tolist(),
-            "R_wam_feg": R.tolist(), "p_wam_feg": t.tolist(),
-            "rotation_error_rad": rotation_angle(R, R_true),
-            "translation_error_m": float(np.linalg.norm(t - t_true)),
-            "joint_zero_rad": joints.zero.tolist(), "joint_gain": joints.gain.tolist(),
-        }
+        e = np.linalg.norm(w - np.array([R @ to_feg(joints.true_from_reported(qi)) + t for qi in q]), axis=1)
+        out["planar_joints"] = (_point_errors(e) | _transform_errors(R, t, R_true, t_true)
+                                | {"joint_zero_rad": joints.zero.tolist(), "joint_gain": joints.gain.tolist()})
     if len(q) >= 9:
         cal1, cal2 = calibrate_direct(q, w)
-        est = np.array([triangulate_wam(cal1, cal2, qi).p for qi in q])
-        e = np.linalg.norm(w - est, axis=1)
-        out["direct"] = {
-            "sse_m2": float(np.sum(e * e)), "mean_error_m": float(e.mean()), "max_error_m": float(e.max()),
-            "point_errors_m": e.tolist(),
+        e = np.linalg.norm(w - np.array([triangulate_wam(cal1, cal2, qi).p for qi in q]), axis=1)
+        out["direct"] = _point_errors(e) | {
             "rms_angle_rad": [cal1.rms_angle, cal2.rms_angle],
             "success": [cal1.success, cal2.success],
             "p_wam_center": [cal1.p_wam_center.tolist(), cal2.p_wam_center.tolist()],
