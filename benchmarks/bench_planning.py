@@ -16,7 +16,7 @@ from activecatch.planning import (
     PostCatchPath,
     ball_path_from_constants,
     forearm_angle,
-    plan_cubic_path,
+    plan_catch_path,
 )
 
 
@@ -42,21 +42,21 @@ def main(n: int = 300, seed: int = 0) -> None:
     p_arm, v_arm = np.array([0.5, -0.3, 0.2]), np.zeros(3)
 
     def cubic(plan):
-        path = plan_cubic_path(0.1, p_arm, v_arm, plan.t_catch, plan.p_catch, plan.v_catch)
+        path = plan_catch_path(0.1, p_arm, v_arm, plan.t_catch, plan.p_catch, plan.v_catch)
         ts = np.linspace(0.1, plan.t_catch, 100)
         for t in ts:
             path.sample(t)
         return path
 
-    _time("plan_cubic_path (alpha search) + 100 x sample", cubic, [(pl,) for pl in plans])
+    _time("plan_catch_path (alpha search) + 100 x sample", cubic, [(pl,) for pl in plans])
     _time(
-        "plan_cubic_path alone (alpha search)",
-        plan_cubic_path,
+        "plan_catch_path alone (alpha search)",
+        plan_catch_path,
         [(0.1, p_arm, v_arm, pl.t_catch, pl.p_catch, pl.v_catch) for pl in plans],
     )
-    cp = plan_cubic_path(0.1, p_arm, v_arm, plans[0].t_catch, plans[0].p_catch, plans[0].v_catch)
+    cp = plan_catch_path(0.1, p_arm, v_arm, plans[0].t_catch, plans[0].p_catch, plans[0].v_catch)
     _time("CubicPath.sample", cp.sample, [(t,) for t in np.linspace(0.1, plans[0].t_catch, 2000)])
-    alphas = [plan_cubic_path(0.1, p_arm, v_arm, pl.t_catch, pl.p_catch, pl.v_catch).alpha for pl in plans]
+    alphas = [plan_catch_path(0.1, p_arm, v_arm, pl.t_catch, pl.p_catch, pl.v_catch).alpha for pl in plans]
     print(f"    alpha chosen: mean {np.mean(alphas):.2f}, share alpha = 1: {np.mean(np.array(alphas) == 1):.2f}")
 
     def post(path, plan):

@@ -28,6 +28,8 @@ def test_policies_exist_and_bad_names_are_refused():
         CatchPolicy("x", fit="parabolic", fit_lift=True)  # the parabola has no lift term
     with pytest.raises(ValueError, match="stop_clearance"):
         CatchPolicy("x", stop_clearance=-0.1)
+    with pytest.raises(ValueError, match="path shapes"):
+        CatchPolicy("x", fallback_shape="spline")
     # the thesis trains and calibrates as written; the improved stack does more of both
     assert (policy("thesis").colour_training, policy("thesis").calibration) == ("one_pose", "planar")
     assert (policy("improved").colour_training, policy("improved").calibration) == ("volume", "planar_joints")
@@ -74,6 +76,19 @@ def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
         out[clearance] = (rec.caught, float(z_hand[after].min()) - floor)
     assert out[None][0] is False and out[None][1] < 0.12  # down at the foam, the ball lost
     assert out[0.2][0] is True and out[0.2][1] > 0.17
+
+
+def test_replans_toward_a_fixed_catch_point_keep_their_alpha():
+    """Toss seed 764 with the true flight: the catch point never moves, so every 60 Hz re-plan should
+    find the path it is already on. Planned from the last tick's state (5 ms old) each re-plan lost
+    that time, and alpha fell from 0.66 to 0 in 0.12 s: the ball met a hand nearly at rest and went
+    through the fingers. From the state at the re-plan's own time it keeps alpha, and the ball is held."""
+    rec = simulate_catch(764, "improved", record=False, oracle=True)
+    assert len({(round(t_c, 9), round(r, 9)) for _, t_c, r, _ in rec.log.plans}) == 1  # one catch point
+    alphas = [a for _, _, a in rec.log.paths]
+    assert len(alphas) >= 5 and alphas[0] > 0.5
+    assert max(alphas) - min(alphas) < 1e-9
+    assert rec.caught and summarise(rec)["catch_path"] == {"shape": "cubic", "alpha": alphas[-1]}
 
 
 def test_same_seed_same_catch():

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from activecatch.planning.catch_point import WorkspaceLimits, ball_path_from_constants
 from activecatch.planning.paths import (
     ACCEL_LIMIT,
+    BangBangPath,
     CubicPath,
     PostCatchParams,
     PostCatchPath,
@@ -19,7 +20,7 @@ from activecatch.planning.paths import (
     SecondOrderFilterPath,
     clamp_acceleration,
     cubic_coefficients,
-    plan_cubic_path,
+    plan_catch_path,
     plan_end_correction,
     post_catch_lowest_z,
 )
@@ -113,7 +114,7 @@ def test_alpha_reduction_keeps_path_inside_workspace():
     full = CubicPath.build(t1, p1, v1, t2, p2, v2, 1.0)
     ts = np.linspace(t1, t2, 200)
     assert not np.all(LIM.contains(full.sample_many(ts)[0]))
-    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM)
+    path = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM)
     assert path.within_workspace and 0.0 < path.alpha < 1.0
     assert np.all(LIM.contains(path.sample_many(np.linspace(t1, t2, 400))[0]))
     # The previous alpha of the sequence (alpha / 0.9) would leave it.
@@ -123,27 +124,27 @@ def test_alpha_reduction_keeps_path_inside_workspace():
 
 
 def test_alpha_one_kept_when_inside_and_zero_flagged_when_hopeless():
-    ok = plan_cubic_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM)
+    ok = plan_catch_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM)
     assert ok.alpha == 1.0 and ok.within_workspace
     # The arm starts inside the inner cylinder: no alpha helps.
-    bad = plan_cubic_path(0.0, [0.0, 0.0, 1.0], [0, 0, 0], 0.5, [0.5, 0.3, 0.0], [1, 0, 0], LIM)
+    bad = plan_catch_path(0.0, [0.0, 0.0, 1.0], [0, 0, 0], 0.5, [0.5, 0.3, 0.0], [1, 0, 0], LIM)
     assert bad.alpha == 0.0 and not bad.within_workspace
 
 
 def test_accept_lowers_alpha_until_the_path_passes_it():
     t1, t2 = 0.0, 0.5
     p1, v1, p2, v2 = [0.5, 0.3, 0.1], [0, 0, 0], [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5]
-    assert plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM).alpha == 1.0
+    assert plan_catch_path(t1, p1, v1, t2, p2, v2, LIM).alpha == 1.0
     seen = []
 
     def slow_enough(path):  # e.g. the hand must stop in time after the catch
         seen.append(path.alpha)
         return path.alpha <= 0.5
 
-    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accept=slow_enough)
+    path = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accept=slow_enough)
     assert path.within_workspace and path.alpha == pytest.approx(0.9**7)  # the first alpha <= 0.5
     assert seen == pytest.approx([0.9**k for k in range(8)])
-    hopeless = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accept=lambda p: False)
+    hopeless = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accept=lambda p: False)
     assert hopeless.alpha == 0.0 and not hopeless.within_workspace
 
 
@@ -171,7 +172,7 @@ def test_late_replan_takes_the_alpha_needing_least_acceleration():
     peaks = {a: float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration()))
              for a in (0.0, 0.5, 1.0)}
     assert min(peaks.values()) > ACCEL_LIMIT and peaks[0.0] == max(peaks.values())
-    path = plan_cubic_path(t1, p1, v1, t2, p2, v2, LIM, accel_limit=ACCEL_LIMIT)
+    path = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accel_limit=ACCEL_LIMIT)
     assert path.within_workspace and path.alpha > 0.0
     # the least of the tried alphas (1, 0.9, 0.81, ..., then 0)
     tried, a = [], 1.0
@@ -182,9 +183,75 @@ def test_late_replan_takes_the_alpha_needing_least_acceleration():
     best = min(float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration())) for a in tried)
     assert float(np.max(path.max_abs_acceleration())) == pytest.approx(best)
     # where an alpha does keep to the limit the largest such alpha is still the answer
-    easy = plan_cubic_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM,
+    easy = plan_catch_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM,
                            accel_limit=ACCEL_LIMIT)
     assert easy.alpha == 1.0
+
+
+# ------------------------------------------------------------ bang-bang ---
+
+
+@settings(max_examples=60, deadline=None)
+@given(p1=vec, v1=vec, p2=vec, v2=vec, t1=st.floats(-3.0, 3.0), T=st.floats(0.05, 1.5),
+       alpha=st.floats(0.0, 1.0))
+def test_bang_bang_meets_both_ends_with_less_peak_than_the_cubic(p1, v1, p2, v2, t1, T, alpha):
+    t2 = t1 + T
+    bb = BangBangPath.build(t1, p1, v1, t2, p2, v2, alpha)
+    (pa, pb), (va, vb), _ = bb.sample_many(np.array([t1, t2]))
+    for got, want in ((pa, p1), (va, v1), (pb, p2), (vb, alpha * v2)):
+        np.testing.assert_allclose(got, want, atol=1e-8)
+    cubic = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
+    assert np.all(bb.max_abs_acceleration() <= cubic.max_abs_acceleration() + 1e-9)
+    # one switch per axis, +u then -u, and the sampled path integrates its own acceleration
+    ts = np.linspace(t1, t2, 4001)
+    P, V, A = bb.sample_many(ts)
+    assert np.all((np.diff(np.sign(A), axis=0) != 0).sum(axis=0) <= 1)
+    np.testing.assert_allclose(np.abs(A), np.broadcast_to(np.abs(bb.u), A.shape))
+    dt = ts[1] - ts[0]  # the trapezoid rule is exact but for the step with the switch
+    np.testing.assert_allclose(np.diff(P, axis=0), 0.5 * (V[1:] + V[:-1]) * dt,
+                               atol=float(np.max(np.abs(bb.u))) * dt * dt + 1e-9)
+
+
+def test_bang_bang_hand_computed_cases():
+    # rest to rest over 1 m in 1 s: 4 m/s^2 switched at half time (the cubic: 6)
+    bb = BangBangPath.build(0.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0])
+    assert bb.u[0] == pytest.approx(4.0) and bb.tau[0] == pytest.approx(0.5)
+    # 1 m/s more in place over 1 s: u = (1 + sqrt 2), tau = (1 + 1/u) / 2 (the cubic: 4)
+    bb = BangBangPath.build(0.0, [0, 0, 0], [0, 0, 0], 1.0, [0, 0, 0], [1, 0, 0])
+    u = -(1.0 + math.sqrt(2.0))  # back first, then forward
+    assert bb.u[0] == pytest.approx(u) and bb.tau[0] == pytest.approx(0.5 * (1.0 + 1.0 / u))
+    # a uniform acceleration is one phase: 2 m/s^2 the whole time
+    bb = BangBangPath.build(0.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [2, 0, 0])
+    assert bb.u[0] == pytest.approx(2.0) and bb.tau[0] == pytest.approx(1.0)
+    # nothing to do: no acceleration
+    bb = BangBangPath.build(0.0, [0.3, 0, 0], [1, 0, 0], 1.0, [1.3, 0, 0], [1, 0, 0])
+    np.testing.assert_allclose(bb.u, 0.0, atol=1e-12)
+    with pytest.raises(ValueError):
+        BangBangPath.build(0.0, [0, 0, 0], [0, 0, 0], 0.0, [1, 0, 0], [0, 0, 0])
+    with pytest.raises(ValueError):
+        BangBangPath.build(0.0, [0, 0, 0], [0, 0, 0], 1.0, [1, 0, 0], [0, 0, 0], alpha=1.5)
+
+
+def test_fallback_shape_matches_velocity_where_the_cubic_cannot():
+    # 0.35 s before the catch, the hand at rest 0.3 m short of the catch point on x, the ball coming back
+    # at 4.5 m/s: the cubic to rest needs 6 x 0.3 / 0.35^2 = 14.7 m/s^2, and any alpha > 0 more, so none
+    # keeps to 15 m/s^2; the bang-bang path needs 9.8 to rest and can take on part of the ball's velocity
+    t1, t2 = 0.0, 0.35
+    p1, v1, p2, v2 = [0.3, 0.0, 0.2], [0, 0, 0], [0.6, 0.0, 0.2], [-4.5, 0.0, 0.0]
+    kw = dict(accel_limit=ACCEL_LIMIT)
+    cubic = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, **kw)
+    assert cubic.alpha == 0.0 and isinstance(cubic, CubicPath)
+    path = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, fallback_shape="bang_bang", **kw)
+    assert isinstance(path, BangBangPath) and path.within_workspace and 0.0 < path.alpha < 1.0
+    assert path.respects_acceleration_limit(ACCEL_LIMIT)
+    # the fallback is not searched where the cubic matches some velocity
+    easy = (0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM)
+    assert isinstance(plan_catch_path(*easy, fallback_shape="bang_bang", **kw), CubicPath)
+    # as the only shape it also keeps the largest alpha within the limit
+    only = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, shape="bang_bang", **kw)
+    assert only.alpha == path.alpha
+    with pytest.raises(ValueError, match="path shape"):
+        plan_catch_path(*easy, shape="quintic")
 
 
 @settings(max_examples=60, deadline=None)

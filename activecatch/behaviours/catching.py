@@ -57,13 +57,15 @@ from activecatch.kinematics import wam as wam_kin
 from activecatch.planning.catch_point import CatchPlan, CatchPointParams, CatchPointPlanner, WorkspaceLimits
 from activecatch.planning.paths import (
     ACCEL_LIMIT,
+    PATH_SHAPES,
+    CatchPath,
     CubicPath,
     PostCatchParams,
     PostCatchPath,
     SecondOrderFilterParams,
     SecondOrderFilterPath,
     clamp_acceleration,
-    plan_cubic_path,
+    plan_catch_path,
     plan_end_correction,
     post_catch_lowest_z,
 )
@@ -99,6 +101,12 @@ class CatchPolicy:
     # against 98 + 187 of 300 for the improved policy (seeds 300-399, 600-799, 2026-12-14). Not adopted.
     fit_lift: bool = False
     path: str = "cubic"  # "cubic" (catching, 4.5.2) or "filter" (snatching, 4.5.1)
+    # the catching path's shape (planning.paths.PATH_SHAPES): "cubic", eqs. 4.6-4.11, or "bang_bang", on each
+    # axis the least peak acceleration a path of its duration can have (not in the thesis); and the shape
+    # searched where the first can match no velocity within accel_limit (alpha = 0), taken if it can
+    # (plan_catch_path; None: none)
+    path_shape: str = "cubic"
+    fallback_shape: str | None = None
     # how the boards' colour is trained (2.3): "one_pose", the ball shown up close to camera 1, or
     # "volume", shown to both cameras at points spread over the flight (sim.vision_link; not in the thesis).
     # The thesis policy does worse with "volume" (34 against 45 of 100, seeds 300-399; 40 with true positions):
@@ -171,6 +179,9 @@ class CatchPolicy:
             raise ValueError(f"fit must be 'parabolic' or 'drag', got {self.fit!r}")
         if self.path not in ("cubic", "filter"):
             raise ValueError(f"path must be 'cubic' or 'filter', got {self.path!r}")
+        for shape in (self.path_shape, self.fallback_shape):
+            if shape is not None and shape not in PATH_SHAPES:
+                raise ValueError(f"path shapes must be among {sorted(PATH_SHAPES)}, got {shape!r}")
         if self.triangulation not in stereo.TRIANGULATIONS:
             raise ValueError(f"triangulation must be one of {stereo.TRIANGULATIONS}, got {self.triangulation!r}")
         if self.fit_weights not in ("equal", "stereo"):
@@ -224,7 +235,14 @@ POLICIES: dict[str, CatchPolicy] = {
     # were balls caught and then lost as the braking hand ran its housing into the foam (4.7 reports the same of
     # the real arm); alpha is lowered until the hand can stop with its grasp centre 0.2 m above the foam
     # (stop_clearance; the housing is 0.16 m behind it): 100 + 192 + 196, true flight 191 -> 196 of 600-799
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
+    # Then (session 7; 388 + 193 of seeds 600-999, 1000-1199 before): re-plans start from the desired state at
+    # their own time, not the last tick's (Catcher._state_now: each 60 Hz re-plan had lost 5 ms, and alpha decayed
+    # toward 0 even with a fixed catch point), 388 + 197; and where the cubic can match no velocity within the
+    # 15 m/s^2 (alpha = 0: the ball meets a hand at rest at 4-5 m/s and slides out along the closing plates), the
+    # bang-bang path, which needs the least acceleration, if it can match some (fallback_shape): 391 + 198, true
+    # flight 197 of 600-799 with and without. As the only shape the bang-bang path does worse
+    # (planning.paths.BangBangPath), and so does taking it wherever the cubic's alpha is below 0.3
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", fallback_shape="bang_bang",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
@@ -288,6 +306,7 @@ class CatchLog:
     samples: list = field(default_factory=list)  # (t, p_wam measured)
     constants: list = field(default_factory=list)  # (t, n_points, C_prb) Table 5.1
     plans: list = field(default_factory=list)  # (t, t_catch, |p_catch|, catchable) Fig. 5-9
+    paths: list = field(default_factory=list)  # (t, shape, alpha) of each catch path planned (4.5.2)
     arm: list = field(default_factory=list)  # (t, p_desired, p_actual (FK of encoders), v_desired, a_desired)
     phase: list = field(default_factory=list)  # (t, phase name)
 
@@ -355,7 +374,7 @@ class Catcher:
         p0 = wam_kin.endpoint(self.q_home)
         self._p_d, self._v_d, self._a_d = p0.copy(), np.zeros(3), np.zeros(3)
         self._home_p = p0
-        self._path: CubicPath | None = None
+        self._path: CatchPath | None = None
         self._correction: CubicPath | None = None  # offset added to the held path (final_correction)
         self._filter: SecondOrderFilterPath | None = None
         self._post: PostCatchPath | None = None
@@ -454,7 +473,7 @@ class Catcher:
     def _go_home(self, t: float, reason: str) -> None:
         self.log.uncatchable_reason = reason
         self.log.t_uncatchable = t
-        self._set_path(CubicPath.build(t, self._p_d, self._v_d, t + 0.8, self._home_p, np.zeros(3)))
+        self._set_path(CubicPath.build(t, *self._state_now(t), t + 0.8, self._home_p, np.zeros(3)))
         self._set_phase(t, "home")
 
     def _plan_catch(self, t: float) -> None:
@@ -472,18 +491,29 @@ class Catcher:
             return
         self._plan = plan
         if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
-            self._set_path(self._cubic_to(t, plan.t_catch, plan.p_catch, plan.v_catch))
+            self._set_path(self._path_to(t, plan.t_catch, plan.p_catch, plan.v_catch))
+            self.log.paths.append((t, self._path.shape, self._path.alpha))
             if pol.palm_swivel:
                 self._plan_swivel(t, plan)
         elif pol.path == "cubic" and pol.final_correction and self._path is not None \
                 and self._path.t2 - t >= pol.correction_stop:
             self._correct_end(t, plan.p_catch)
         elif pol.path == "filter" and self._filter is None:
-            self._filter = SecondOrderFilterPath(pol.filter_path, t, self._p_d, self._v_d)
+            self._filter = SecondOrderFilterPath(pol.filter_path, t, *self._state_now(t))
         if self.phase == "tracking":
             self._set_phase(t, "catching")
 
-    def _set_path(self, path: CubicPath) -> None:
+    def _state_now(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The desired (p, v) at t, where a path planned now starts (p(t1), v(t1) of 4.5.2): the present
+        path sampled at t. The state of the last tick is a tick (5 ms) old, and a path planned from it
+        at t loses that time at every re-plan: on toss 764 with the true flight and a fixed catch point,
+        the cubic's alpha fell with each 60 Hz re-plan, from 0.66 to 0 in 0.12 s."""
+        if self._path is None or self._filter is not None or self.phase in ("matching", "decelerating"):
+            return self._p_d, self._v_d
+        p, v, _ = self._planned(t)
+        return p, (v if t <= self._path.t2 else np.zeros(3))
+
+    def _set_path(self, path: CatchPath) -> None:
         self._path, self._correction = path, None
 
     def _planned(self, t: float):
@@ -517,15 +547,17 @@ class Catcher:
         d1, w1, _ = c.sample(t) if c is not None else (np.zeros(3), np.zeros(3), None)
         self._correction = plan_end_correction(t, d1, w1, path.t2, target, self.policy.accel_limit)
 
-    def _cubic_to(self, t: float, t2: float, p2, v2) -> CubicPath:
-        """The cubic of eqs. 4.6-4.11 from the desired state now to (p2, alpha v2) at t2 (4.5.2)."""
+    def _path_to(self, t: float, t2: float, p2, v2) -> CatchPath:
+        """The path (the cubic of eqs. 4.6-4.11, or the policy's shapes) from the desired state now to
+        (p2, alpha v2) at t2 (4.5.2)."""
         pol = self.policy
-        return plan_cubic_path(t, self._p_d, self._v_d, t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
+        return plan_catch_path(t, *self._state_now(t), t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
                                pol.planner.limits, alpha_factor=pol.replan_alpha_factor,
                                accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None,
-                               accept=None if pol.stop_clearance is None else self._stops_clear)
+                               accept=None if pol.stop_clearance is None else self._stops_clear,
+                               shape=pol.path_shape, fallback_shape=pol.fallback_shape)
 
-    def _stops_clear(self, path: CubicPath) -> bool:
+    def _stops_clear(self, path: CatchPath) -> bool:
         """Whether the hand, meeting the ball as ``path`` ends, stops after the catch (4.7) no lower
         than ``stop_clearance`` above the foam, or than 3 cm below a catch point lower than that."""
         pol = self.policy
@@ -600,7 +632,8 @@ class Catcher:
         t_peak = t + max(0.0, v0[2] / GRAVITY)
         p_peak, _ = self.fit.predict(t_peak)
         target = self._into_workspace(p_peak)
-        self._set_path(CubicPath.build(t, self._p_d, self._v_d, t + self.policy.initial_motion_time, target, np.zeros(3)))
+        self._set_path(CubicPath.build(t, *self._state_now(t), t + self.policy.initial_motion_time, target,
+                                       np.zeros(3)))
 
     def _into_workspace(self, p: np.ndarray) -> np.ndarray:
         lim = self.policy.planner.limits

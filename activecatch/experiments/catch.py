@@ -388,6 +388,8 @@ def summarise(rec: CatchRecord) -> dict:
         "catch_time": log.t_catch,
         "catch_time_after_release": None if log.t_catch is None else log.t_catch - rec.toss.t_release,
         "catch_point_wam": None if log.p_catch is None else log.p_catch.tolist(),
+        # the last catch path planned (4.5.2): its shape and velocity-matching alpha
+        "catch_path": None if not log.paths else {"shape": log.paths[-1][1], "alpha": log.paths[-1][2]},
         "fit_points": log.fit_points,
         "fit_constants": C,
         "uncatchable_reason": log.uncatchable_reason or None,

@@ -14,6 +14,7 @@ from activecatch.planning.catch_point import (
 )
 from activecatch.planning.paths import (
     ACCEL_LIMIT,
+    BangBangPath,
     CubicPath,
     PostCatchParams,
     PostCatchPath,
@@ -21,7 +22,7 @@ from activecatch.planning.paths import (
     SecondOrderFilterPath,
     clamp_acceleration,
     cubic_coefficients,
-    plan_cubic_path,
+    plan_catch_path,
 )
 from activecatch.planning.talon import (
     close_command_time,
@@ -34,6 +35,7 @@ from activecatch.planning.talon import (
 __all__ = [
     "ACCEL_LIMIT",
     "BallPath",
+    "BangBangPath",
     "CatchPlan",
     "CatchPointParams",
     "CatchPointPlanner",
@@ -52,7 +54,7 @@ __all__ = [
     "closing_direction_wam",
     "cubic_coefficients",
     "forearm_angle",
-    "plan_cubic_path",
+    "plan_catch_path",
     "should_close",
     "velocity_in_hand_frame",
 ]

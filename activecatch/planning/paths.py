@@ -2,11 +2,14 @@
 
 * ``SecondOrderFilterPath``: the variable-bandwidth second-order filter of
   eqs. 4.4-4.5, used for "snatching" (4.1.1) without the velocity-matching term.
-* ``CubicPath`` / ``plan_cubic_path``: the third-order polynomial of eqs.
+* ``CubicPath`` / ``plan_catch_path``: the third-order polynomial of eqs.
   4.6-4.11 from the arm's state (p(t1), v(t1)) to the catch point
   (p(t2), alpha v(t2)); alpha starts at 1 and is reduced until the sampled
   path stays in the safe workspace (4.5.2, "Concerns"). Eq. 4.8 as corrected in
   ERRATA.
+* ``BangBangPath``: the same ends with, per axis, the least peak acceleration
+  a path of that duration can have (not in the thesis); ``plan_catch_path``
+  takes it where the cubic, under the acceleration limit, can match no velocity.
 * ``clamp_acceleration``: the +/-15 m/s^2 safety limit on commanded Cartesian
   acceleration (5.1), per axis.
 * ``PostCatchPath``: path matching and deceleration (4.7): the desired path
@@ -22,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -78,6 +82,7 @@ class CubicPath:
     vel: np.ndarray  # v_p (3,), at tau = 0
     pos: np.ndarray  # p_p (3,), at tau = 0
     within_workspace: bool = True  # sampled path inside the limits it was planned against
+    shape: ClassVar[str] = "cubic"
 
     @classmethod
     def build(cls, t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0) -> "CubicPath":
@@ -121,7 +126,86 @@ class CubicPath:
         return p, v, clamp_acceleration(a, limit)
 
 
-def plan_cubic_path(
+@dataclass(frozen=True)
+class BangBangPath:
+    """A segment on [t1, t2] from p(t1), v(t1) to p(t2), alpha v(t2) with, on each axis, the least
+    peak acceleration any path of that duration needs (not in the thesis; 4.5.2's cubic needs up
+    to 1.5 times as much to move from rest to rest, 1.66 times to change velocity in place).
+    Measured as the only shape, it catches less than the cubic (improved policy, seeds 600-799: 186
+    against 192 of 200 with the eyes, 186 against 196 with the true flight): it matches more
+    velocity (alpha ~0.9 where the cubic's is 0.5-0.65) but arrives accelerating at the limit, so
+    in the last 0.1 s the ball's path relative to the hand bends by up to ~14 m/s^2 and meets the
+    closing fingers. It serves where the cubic can match no velocity (``plan_catch_path``'s
+    ``fallback_shape``).
+
+    On each axis the acceleration is +u until the switch time tau and -u after it (a double
+    integrator's minimum peak control over a fixed time is of this bang-bang form, with one switch;
+    Pontryagin's principle). From the ends, with dv = v2 - v1 and dx = p2 - p1 - v1 T:
+    u (2 tau - T) = dv and u (2 T tau - tau^2 - T^2/2) = dx, so T^2 u^2 + (2 T dv - 4 dx) u - dv^2 = 0.
+    Its roots have opposite signs and the product -dv^2/T^2; the one with tau in [0, T] is the
+    one of larger magnitude. Local time s = t - t1 as in ``CubicPath``."""
+
+    t1: float
+    t2: float
+    alpha: float
+    u: np.ndarray  # (3,) acceleration before the switch; -u after it
+    tau: np.ndarray  # (3,) switch time after t1
+    vel: np.ndarray  # (3,) at s = 0
+    pos: np.ndarray  # (3,) at s = 0
+    within_workspace: bool = True
+    shape: ClassVar[str] = "bang_bang"
+
+    @classmethod
+    def build(cls, t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0) -> "BangBangPath":
+        if not (0.0 <= alpha <= 1.0):
+            raise ValueError("alpha must lie in [0, 1]")
+        p1, v1, p2, v2 = (finite_vector(x, 3, n) for x, n in ((p1, "p1"), (v1, "v1"), (p2, "p2"), (v2, "v2")))
+        T = float(t2) - float(t1)
+        if not (np.isfinite(T) and T > 0.0):
+            raise ValueError("bang-bang path needs finite times with t2 > t1")
+        dv = alpha * v2 - v1
+        dx = p2 - p1 - v1 * T
+        b = 2.0 * T * dv - 4.0 * dx
+        root = np.sqrt(b * b + 4.0 * T * T * dv * dv)
+        # the root of larger magnitude, -(b + sign(b) root) / (2 T^2); b = 0: one phase, u = dv / T
+        u = np.where(b != 0.0, -(b + np.copysign(root, b)) / (2.0 * T * T), dv / T)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.where(u != 0.0, 0.5 * (T + dv / u), 0.5 * T)
+        tau = np.minimum(np.maximum(tau, 0.0), T)  # rounding only
+        return cls(float(t1), float(t2), float(alpha), u, tau, v1, p1)
+
+    def sample_many(self, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired positions, velocities, accelerations (n, 3) at times ts (n,)."""
+        s = (np.asarray(ts, dtype=float) - self.t1)[:, None]
+        u, tau = self.u, self.tau
+        before = s < tau
+        r = np.minimum(s, tau)  # time in the first phase
+        q = s - r  # time in the second phase
+        pos = self.pos + self.vel * s + u * (0.5 * r * r + r * q - 0.5 * q * q)
+        vel = self.vel + u * (r - q)
+        acc = np.where(before, u, -u)
+        return pos, vel, acc
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity, acceleration at time t; outside [t1, t2] the second
+        phase's acceleration goes on, like the cubic's polynomial."""
+        p, v, a = self.sample_many(np.array([t], dtype=float))
+        return p[0], v[0], a[0]
+
+    def max_abs_acceleration(self) -> np.ndarray:
+        """Per-axis max |acceleration| on [t1, t2]: |u|."""
+        return np.abs(self.u)
+
+    def respects_acceleration_limit(self, limit: float = ACCEL_LIMIT) -> bool:
+        return bool(np.all(self.max_abs_acceleration() <= limit))
+
+
+#: the path shapes a catch can be planned with (``plan_catch_path``)
+PATH_SHAPES = {cls.shape: cls for cls in (CubicPath, BangBangPath)}
+CatchPath = CubicPath | BangBangPath
+
+
+def plan_catch_path(
     t1: float,
     p1,
     v1,
@@ -134,10 +218,13 @@ def plan_cubic_path(
     alpha_floor: float = 0.1,
     sample_dt: float = 0.005,
     accel_limit: float | None = None,
-    accept: Callable[[CubicPath], bool] | None = None,
-) -> CubicPath:
-    """Cubic path to the catch point with the largest velocity-matching alpha
-    that keeps the sampled path in the workspace (4.5.2, "Concerns").
+    accept: Callable[[CatchPath], bool] | None = None,
+    shape: str = "cubic",
+    fallback_shape: str | None = None,
+) -> CatchPath:
+    """Path to the catch point with the largest velocity-matching alpha that
+    keeps the sampled path in the workspace (4.5.2, "Concerns"); the thesis's
+    cubic (``shape`` "cubic") or another of ``PATH_SHAPES``.
 
     With ``accel_limit`` (the 15 m/s^2 of 5.1) alpha is also reduced until the
     path's acceleration stays within the limit on every axis, so the arm is
@@ -155,36 +242,53 @@ def plan_cubic_path(
     :func:`post_catch_lowest_z`). If even alpha = 0 leaves the workspace (e.g.
     the arm starts outside it) the alpha = 0 path is returned with
     ``within_workspace`` False.
+
+    ``fallback_shape``, given, is searched the same way where ``shape`` ends at
+    alpha = 0, and its path is taken if it stays inside with alpha > 0 (not in
+    the thesis: the bang-bang path needs the least acceleration, so it can still
+    match some velocity where the cubic, under the 15 m/s^2, can match none).
     """
+    for name in (shape, fallback_shape):
+        if name is not None and name not in PATH_SHAPES:
+            raise ValueError(f"path shape must be one of {sorted(PATH_SHAPES)}, got {name!r}")
     limits = limits if limits is not None else WorkspaceLimits()
     if not (0.0 < alpha_factor < 1.0) or not (0.0 < alpha_floor < 1.0) or not sample_dt > 0.0:
         raise ValueError("need 0 < alpha_factor < 1, 0 < alpha_floor < 1, sample_dt > 0")
     T = float(t2) - float(t1)
     if not (np.isfinite(T) and T > 0.0):
-        raise ValueError("cubic path needs finite times with t2 > t1")
-    n = max(2, int(math.ceil(T / sample_dt)) + 1)
-    ts = np.linspace(t1, t2, n)
-    alpha = 1.0
-    least_accel: tuple[float, CubicPath] | None = None  # inside, but over the limit
-    while True:
-        path = CubicPath.build(t1, p1, v1, t2, p2, v2, alpha)
-        inside = bool(np.all(limits.contains(path.sample_many(ts)[0]))) and (accept is None or accept(path))
-        if inside and accel_limit is None:
-            return path
-        if inside:
-            peak = float(np.max(path.max_abs_acceleration()))
-            if peak <= accel_limit:
+        raise ValueError("a catch path needs finite times with t2 > t1")
+    ts = np.linspace(t1, t2, max(2, int(math.ceil(T / sample_dt)) + 1))
+
+    def search(name: str) -> CatchPath:
+        build = PATH_SHAPES[name].build
+        alpha = 1.0
+        least_accel: tuple[float, CatchPath] | None = None  # inside, but over the limit
+        while True:
+            path = build(t1, p1, v1, t2, p2, v2, alpha)
+            inside = bool(np.all(limits.contains(path.sample_many(ts)[0]))) and (accept is None or accept(path))
+            if inside and accel_limit is None:
                 return path
-            if least_accel is None or peak < least_accel[0]:
-                least_accel = (peak, path)
-        if alpha == 0.0:
-            if least_accel is not None:
-                # no alpha keeps to the limit (a short, late re-plan): the one that asks least
-                return least_accel[1]
-            return CubicPath(path.t1, path.t2, path.alpha, path.jerk, path.acc, path.vel, path.pos, inside)
-        alpha *= alpha_factor
-        if alpha < alpha_floor:
-            alpha = 0.0
+            if inside:
+                peak = float(np.max(path.max_abs_acceleration()))
+                if peak <= accel_limit:
+                    return path
+                if least_accel is None or peak < least_accel[0]:
+                    least_accel = (peak, path)
+            if alpha == 0.0:
+                if least_accel is not None:
+                    # no alpha keeps to the limit (a short, late re-plan): the one that asks least
+                    return least_accel[1]
+                return replace(path, within_workspace=inside)
+            alpha *= alpha_factor
+            if alpha < alpha_floor:
+                alpha = 0.0
+
+    path = search(shape)
+    if fallback_shape is not None and path.alpha == 0.0:
+        other = search(fallback_shape)
+        if other.alpha > 0.0 and other.within_workspace:
+            return other
+    return path
 
 
 def plan_end_correction(t1: float, d1, w1, t2: float, target, accel_limit: float = ACCEL_LIMIT) -> CubicPath:
