@@ -257,6 +257,35 @@ def test_a_ball_held_at_the_fingers_edges_is_set_down_and_picked_up_again_centre
     assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0
 
 
+def test_a_ball_that_slips_out_in_the_throws_swing_is_found_and_thrown_again():
+    game = _game()
+    tw = game.twin
+    assert np.linalg.norm(_hold_ball(game, 0.0)) < 0.01  # held, centred
+    qa, va = tw.ix.ball_qpos, tw.ix.ball_qvel
+    swing = {}
+
+    def slip(t):  # 0.2 s into the first swing the ball leaves the hand for the foam in front of the base
+        if game.state_name == "throw" and "t" not in swing:
+            swing["t"] = t
+        if swing.get("t") is not None and t >= swing["t"] + 0.2:
+            tw.data.qpos[qa:qa + 7] = (0.55, -0.1, 0.0325, 1, 0, 0, 0)
+            tw.data.qvel[va:va + 6] = 0.0
+            swing["t"] = None  # once
+
+    tw.loop.add_block("slip", 200.0, slip)
+    rec = game.play_round(0, sample_toss(game_exp.toss_seeds(3, 1)[0]), start="to_zero")
+    tw.loop.remove("slip")
+    states = [s for _, s in rec.trace]
+    assert rec.status == G.DONE, rec.events
+    assert any("slipped out in the swing" in e for _, e in rec.events)
+    i = states.index("throw")
+    assert states[i + 1] == "settle"  # told by the finger encoders, before any release
+    for s in ("floor_search", "pick", "verify", "throw", "flight"):
+        assert s in states[i + 1:]
+    assert rec.floor_recovered and rec.thrown_back
+    assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0  # the second throw flew
+
+
 def test_the_same_setup_plays_the_same_round():
     def one():
         game = _game(seed=4)
@@ -331,6 +360,11 @@ def test_the_floor_reach_and_the_bins():
     assert game.bin_at(np.array([b[0], b[1], 0.04])) == "bin1"
     assert game.bin_at(np.array([b[0], b[1] + 0.14 + 0.02, 0.0325])) == "bin1"  # against its wall
     assert game.bin_at(np.array([0.55, 0.1, 0.0325])) is None
+    # a rake toward the base from 8 cm beyond bin1's far wall would drag the hand across the bin
+    assert game.rake_blocked_by(np.array([b[0], b[1] - 0.22, 0.0325])) == "bin1"
+    assert game.bin_at(np.array([b[0], b[1] - 0.22, 0.0325])) is None  # the ball itself is clear of it
+    assert game.rake_blocked_by(np.array([0.04, -0.822, 0.0325])) is None
+    assert game.rake_blocked_by(np.array([1.0, 0.0, 0.0325])) is None
 
 
 def test_a_ball_near_the_reach_limit_is_picked_up():
@@ -387,6 +421,14 @@ def test_a_ball_whose_descent_stops_short_at_the_reach_edge_is_raked_in():
     assert any("timeout: descend" in e for _, e in rec.events)
     assert states.index("rake") > states.index("pick")
     assert rec.status == G.DONE and rec.rakes == 1 and rec.floor_recovered and rec.thrown_back, rec.events
+
+
+def test_a_ball_behind_a_bin_is_not_raked_into_it_and_the_round_says_why():
+    game = _game(seed=14)
+    b = game.twin.model.body("bin1").pos
+    rec, states = _play_from_the_floor(game, (b[0] - 0.016, b[1] - 0.216, 0.0324))  # where a game's miss lay
+    assert rec.status == G.STUCK and rec.rakes == 0 and "rake" not in states
+    assert "behind bin1" in rec.cause and G.cause_kind(rec.cause) == "out of reach"
 
 
 def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():

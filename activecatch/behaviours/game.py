@@ -37,7 +37,9 @@ state has a time-out and a way home:
     the arm turns to face the thrower, leans back and swings forward in joint
     space, and the Talon opens so the ball leaves on a path to the thrower's
     hand (:func:`plan_throw`); the thrower catches what passes within
-    ``reach_radius`` of its hand.
+    ``reach_radius`` of its hand. A ball that slips out in the swing (both
+    fingers close past it before the release, their encoders) is on the floor:
+    the round goes on from ``settle``, as after a miss.
 ``settle``, ``floor_search``, ``arm_away``, ``outer_search``, ``rake``, ``to_pick``, ``pick``
     missed (or the ball was not in the hand): the ball comes to rest (on the
     foam it stops near where it lands, ``models/README.md``), the eyes search
@@ -798,6 +800,24 @@ class CatchGame:
             out.append((q_a, float(max(e_a, e_d)), margin))
         return out
 
+    def rake_blocked_by(self, p_world, margin: float = 0.04) -> str | None:
+        """The sorting bin a rake of the ball at ``p_world`` would drag the hand across: its stroke
+        runs from the ball toward the base (:meth:`rake_poses`), and a bin on that line, its footprint
+        grown by ``margin`` (choose: about the palm's half width), stops the hand at its wall (seen in
+        a game: a ball 8 cm beyond bin1's far wall, the palm plate against the wall at every stroke).
+        None when the stroke's line is clear."""
+        P = self.params
+        p = np.asarray(p_world, float)
+        r = math.hypot(p[0], p[1])
+        if r < 1e-6:
+            return None
+        r_end = r + float(np.clip(P.rake_goal_radius - r, -P.rake_stroke, P.rake_stroke))
+        for rr in np.linspace(r, r_end, 26):
+            name = self.bin_at(np.array([p[0] * rr / r, p[1] * rr / r, p[2]]), margin=margin)
+            if name is not None:
+                return name
+        return None
+
     def floor_reach(self, p_world, radius: float = DEFAULT.ball.radius) -> tuple[bool, float]:
         """Whether the grasp of Fig. 3-12 can put the hand down on a ball at ``p_world``
         (the floor reach: a pose above it and one down on it within ``floor_reach_error``,
@@ -1066,6 +1086,12 @@ class CatchGame:
         def throw_poll(t):
             if "throw_error" in ctx:
                 return m.fail(t, f"cannot throw: {ctx['throw_error']}")
+            if self.talon.closing and not holds_something(tw.hand.read().q[1:], P):
+                # both fingers closed past the ball (their encoders): it slipped out in the swing and is
+                # on the floor; find it and pick it up again, as after a miss
+                rec.events.append((t, "throw: the fingers closed past the ball; it slipped out in the swing"))
+                ctx["missed"] = True
+                return "settle"
             if t >= ctx["t_open"] and self.talon.closing:
                 self.talon.open()
                 self.cue(t, "back to you")
@@ -1160,14 +1186,17 @@ class CatchGame:
             # a descent that stopped short of a ball the reach test let through (at the reach's edge the
             # lower finger meets the foam first, farther out in some directions than others): rake it in
             short = ctx.pop("descent_short", False)
+            behind = None
             if not ok or short:
-                if bin_name is None and rec.rakes < P.max_rakes:
+                behind = self.rake_blocked_by(ctx["p_floor_world"])
+                if bin_name is None and behind is None and rec.rakes < P.max_rakes:
                     ctx["rake"] = self.rake_poses(ctx["p_floor_world"])
                     if ctx["rake"] is not None:
                         rec.events.append((t, f"raking the ball {r_base:.2f} m from the base toward the reach"))
                         return "rake"
             if not ok:
                 near = ": too near the pedestal for the hand to get down" if r_base < 0.3 else ""
+                near += f", behind {behind}, which a rake toward the base would cross" if behind else ""
                 return m.fail(t, f"ball out of the arm's floor reach ({r_base:.2f} m from the base{near}; "
                                  f"seen by the eyes {where})")
             self.cue(t, "found it")
