@@ -91,6 +91,18 @@ def test_replans_toward_a_fixed_catch_point_keep_their_alpha():
     assert rec.caught and summarise(rec)["catch_path"] == {"shape": "cubic", "alpha": alphas[-1]}
 
 
+def test_a_first_plan_inside_the_hold_window_still_gets_its_catch_path():
+    """Toss seed 2821730933 (of the campaign with seed 3) with the eyes: the fit is ready late and the first catch plan
+    comes 0.25 s before its catch time, inside the improved policy's 0.3 s hold. Held there, the path was
+    still 4.3's initial motion, so the catch time froze at that path's end, 80 ms later, where the ball
+    is 0.30 m from the base axis: alpha 0 and the ball hit the hand. The first plan gets its path."""
+    rec = simulate_catch(2821730933, "improved", record=False)
+    first_t, first_t_catch = rec.log.plans[0][:2]
+    assert first_t_catch - first_t < policy("improved").final_path_hold  # inside the hold window
+    assert rec.log.paths and rec.log.paths[0][0] == first_t and rec.log.paths[0][2] > 0.0
+    assert abs(rec.log.t_catch - first_t_catch) < 0.01 and rec.caught
+
+
 def test_same_seed_same_catch():
     a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
     assert a == b

@@ -241,9 +241,12 @@ POLICIES: dict[str, CatchPolicy] = {
     # 15 m/s^2 (alpha = 0: the ball meets a hand at rest at 4-5 m/s and slides out along the closing plates), the
     # bang-bang path, which needs the least acceleration, if it can match some (fallback_shape): 391 + 198, true
     # flight 197 of 600-799 with and without. As the only shape the bang-bang path does worse
-    # (planning.paths.BangBangPath), and so does taking it wherever the cubic's alpha is below 0.3
-    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays", fallback_shape="bang_bang",
+    # (planning.paths.BangBangPath), and so does taking it wherever the cubic's alpha is below 0.3.
+    # And a first catch plan that comes inside the 0.3 s hold gets its path (the catch time had frozen at the end
+    # of 4.3's initial motion): 391 + 198 unchanged, 292 -> 296 of 300 on fresh campaign seed 5
+    "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
+                            fallback_shape="bang_bang",
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
@@ -375,6 +378,7 @@ class Catcher:
         self._p_d, self._v_d, self._a_d = p0.copy(), np.zeros(3), np.zeros(3)
         self._home_p = p0
         self._path: CatchPath | None = None
+        self._on_catch_path = False  # whether _path ends at a catch point (_set_path)
         self._correction: CubicPath | None = None  # offset added to the held path (final_correction)
         self._filter: SecondOrderFilterPath | None = None
         self._post: PostCatchPath | None = None
@@ -478,9 +482,9 @@ class Catcher:
 
     def _plan_catch(self, t: float) -> None:
         pol = self.policy
-        if pol.final_correction and self.planner.frozen_time is None and self._path is not None \
+        if pol.final_correction and self.planner.frozen_time is None and self._on_catch_path \
                 and self._plan is not None and self._plan.t_catch <= t + pol.final_path_hold:
-            # once the path is held its end time is the catch time (final_correction)
+            # once the catch path is held its end time is the catch time (final_correction)
             self.planner.freeze(self._path.t2)
         plan = self.planner.plan(self._ball_path(), t, self.fit.t_first)
         self.log.plans.append((t, plan.t_catch, None if plan.p_catch is None else float(np.linalg.norm(plan.p_catch)),
@@ -490,8 +494,10 @@ class Catcher:
                 self._go_home(t, plan.reason)
             return
         self._plan = plan
-        if pol.path == "cubic" and plan.t_catch > t + pol.final_path_hold:
-            self._set_path(self._path_to(t, plan.t_catch, plan.p_catch, plan.v_catch))
+        # the path is held in the last final_path_hold, but a first catch plan that comes that late still
+        # gets its path: holding the initial motion's would freeze the catch time at that path's end
+        if pol.path == "cubic" and (plan.t_catch > t + pol.final_path_hold or not self._on_catch_path):
+            self._set_path(self._path_to(t, plan.t_catch, plan.p_catch, plan.v_catch), to_catch=True)
             self.log.paths.append((t, self._path.shape, self._path.alpha))
             if pol.palm_swivel:
                 self._plan_swivel(t, plan)
@@ -513,8 +519,9 @@ class Catcher:
         p, v, _ = self._planned(t)
         return p, (v if t <= self._path.t2 else np.zeros(3))
 
-    def _set_path(self, path: CatchPath) -> None:
-        self._path, self._correction = path, None
+    def _set_path(self, path: CatchPath, to_catch: bool = False) -> None:
+        """Follow ``path`` from now; ``to_catch``: it ends at a catch point (not home, not 4.3's first target)."""
+        self._path, self._correction, self._on_catch_path = path, None, to_catch
 
     def _planned(self, t: float):
         """The cubic's desired (p, v, a) at t (held at its end), with the end-point correction."""
