@@ -800,18 +800,23 @@ class CatchGame:
             out.append((q_a, float(max(e_a, e_d)), margin))
         return out
 
+    def _rake_end_radius(self, r: float) -> float:
+        """Where a rake's stroke from a ball ``r`` from the base ends: ``rake_stroke`` toward
+        ``rake_goal_radius``, or at it if nearer (m, horizontal)."""
+        P = self.params
+        return r + float(np.clip(P.rake_goal_radius - r, -P.rake_stroke, P.rake_stroke))
+
     def rake_blocked_by(self, p_world, margin: float = 0.04) -> str | None:
         """The sorting bin a rake of the ball at ``p_world`` would drag the hand across: its stroke
         runs from the ball toward the base (:meth:`rake_poses`), and a bin on that line, its footprint
         grown by ``margin`` (choose: about the palm's half width), stops the hand at its wall (seen in
         a game: a ball 8 cm beyond bin1's far wall, the palm plate against the wall at every stroke).
         None when the stroke's line is clear."""
-        P = self.params
         p = np.asarray(p_world, float)
         r = math.hypot(p[0], p[1])
         if r < 1e-6:
             return None
-        r_end = r + float(np.clip(P.rake_goal_radius - r, -P.rake_stroke, P.rake_stroke))
+        r_end = self._rake_end_radius(r)
         for rr in np.linspace(r, r_end, 26):
             name = self.bin_at(np.array([p[0] * rr / r, p[1] * rr / r, p[2]]), margin=margin)
             if name is not None:
@@ -848,7 +853,7 @@ class CatchGame:
         if r < 1e-6:
             return None
         u = np.array([p[0], p[1], 0.0]) / r
-        r_end = r + float(np.clip(P.rake_goal_radius - r, -P.rake_stroke, P.rake_stroke))
+        r_end = self._rake_end_radius(r)
         z_touch = radius + radius + P.rake_over_top  # the ball rests on the foam, its centre a radius up
         points = [u * r + [0.0, 0.0, z_touch + 0.08], u * r + [0.0, 0.0, z_touch]]
         n = max(2, int(math.ceil(abs(r_end - r) / 0.02)))

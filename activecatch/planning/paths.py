@@ -67,8 +67,16 @@ def cubic_coefficients(t1: float, p1, v1, t2: float, p2, v2, alpha: float = 1.0)
     return j, a, v, p
 
 
+class _SegmentLimit:
+    """The 5.1 limit test shared by the catch paths (each gives ``max_abs_acceleration``)."""
+
+    def respects_acceleration_limit(self, limit: float = ACCEL_LIMIT) -> bool:
+        """Whether every axis stays within +/-limit (5.1) over the segment."""
+        return bool(np.all(self.max_abs_acceleration() <= limit))
+
+
 @dataclass(frozen=True)
-class CubicPath:
+class CubicPath(_SegmentLimit):
     """A cubic segment on [t1, t2] (eq. 4.6). Its constants are kept in the
     local time tau = t - t1 (eqs. 4.7-4.10 applied with t1 = 0), which is
     algebraically the same polynomial and avoids cancellation at large
@@ -116,10 +124,6 @@ class CubicPath:
         a2 = self.acc + self.jerk * (self.t2 - self.t1)
         return np.maximum(np.abs(a1), np.abs(a2))
 
-    def respects_acceleration_limit(self, limit: float = ACCEL_LIMIT) -> bool:
-        """Whether every axis stays within +/-limit (5.1) over the segment."""
-        return bool(np.all(self.max_abs_acceleration() <= limit))
-
     def sample_clamped(self, t: float, limit: float = ACCEL_LIMIT):
         """``sample`` with the commanded acceleration clipped to +/-limit (online use)."""
         p, v, a = self.sample(t)
@@ -127,7 +131,7 @@ class CubicPath:
 
 
 @dataclass(frozen=True)
-class BangBangPath:
+class BangBangPath(_SegmentLimit):
     """A segment on [t1, t2] from p(t1), v(t1) to p(t2), alpha v(t2) with, on each axis, the least
     peak acceleration any path of that duration needs (not in the thesis; 4.5.2's cubic needs up
     to 1.5 times as much to move from rest to rest, 1.66 times to change velocity in place).
@@ -195,9 +199,6 @@ class BangBangPath:
     def max_abs_acceleration(self) -> np.ndarray:
         """Per-axis max |acceleration| on [t1, t2]: |u|."""
         return np.abs(self.u)
-
-    def respects_acceleration_limit(self, limit: float = ACCEL_LIMIT) -> bool:
-        return bool(np.all(self.max_abs_acceleration() <= limit))
 
 
 #: the path shapes a catch can be planned with (``plan_catch_path``)
