@@ -10,7 +10,7 @@ def finite_vector(x, n: int, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():  # the method: np.all's dispatch costs as much as the test
         raise ValueError(f"{name} must be finite, got {a}")
     return a
 

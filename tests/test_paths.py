@@ -188,6 +188,41 @@ def test_late_replan_takes_the_alpha_needing_least_acceleration():
     assert easy.alpha == 1.0
 
 
+def _alphas_tried(factor: float = 0.9, floor: float = 0.1) -> list[float]:
+    tried, a = [], 1.0
+    while a >= floor:
+        tried.append(a)
+        a *= factor
+    return tried + [0.0]
+
+
+@settings(max_examples=80, deadline=None)
+@given(p1=vec, v1=vec, p2=vec, v2=vec, T=st.floats(0.03, 0.8), cut=st.floats(0.0, 1.0),
+       limit=st.sampled_from([5.0, ACCEL_LIMIT, 40.0]))
+def test_search_with_accept_and_limit_matches_its_rule_tried_in_full(p1, v1, p2, v2, T, cut, limit):
+    """The search asks ``accept`` only where it can change the answer; the answer must be the rule's,
+    found by trying every alpha: the first alpha inside, accepted and within the limit; else, of those
+    inside and accepted, the one with the least peak (the first of equal peaks); else alpha = 0."""
+    asked = []
+
+    def accept(path):  # a test that cuts some alphas out, as the catcher's stop test does
+        asked.append(path.alpha)
+        return not (cut - 0.3 < path.alpha < cut + 0.1)
+
+    got = plan_catch_path(0.0, p1, v1, T, p2, v2, LIM, accel_limit=limit, accept=accept)
+    asked_by_search = len(asked)
+    ts = np.linspace(0.0, T, max(2, math.ceil(T / 0.005) + 1))
+    paths = [CubicPath.build(0.0, p1, v1, T, p2, v2, a) for a in _alphas_tried()]
+    inside = [bool(np.all(LIM.contains(p.sample_many(ts)[0]))) and accept(p) for p in paths]
+    peaks = [float(np.max(p.max_abs_acceleration())) for p in paths]
+    first = next((p for p, ok, pk in zip(paths, inside, peaks) if ok and pk <= limit), None)
+    least = min(((pk, k) for k, (ok, pk) in enumerate(zip(inside, peaks)) if ok), default=None)
+    want = first if first is not None else paths[least[1]] if least is not None else paths[-1]
+    assert got.alpha == want.alpha
+    assert got.within_workspace == (first is not None or least is not None or inside[-1])
+    assert asked_by_search <= len(set(asked[:asked_by_search]))  # never twice for one alpha
+
+
 # ------------------------------------------------------------ bang-bang ---
 
 

@@ -29,7 +29,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from activecatch.checks import finite_vector
+from activecatch.checks import clip, finite_vector
 from activecatch.config import DEFAULT
 from activecatch.planning.catch_point import BallPath, WorkspaceLimits
 
@@ -41,7 +41,7 @@ def clamp_acceleration(a_wam, limit: float = ACCEL_LIMIT) -> np.ndarray:
     """Clip each axis of a commanded acceleration to +/-limit (5.1)."""
     if not limit > 0.0:
         raise ValueError("acceleration limit must be positive")
-    return np.clip(np.asarray(a_wam, dtype=float), -limit, limit)
+    return clip(np.asarray(a_wam, dtype=float), -limit, limit)
 
 
 # --------------------------------------------------------------------------
@@ -260,26 +260,40 @@ def plan_catch_path(
         raise ValueError("a catch path needs finite times with t2 > t1")
     ts = np.linspace(t1, t2, max(2, int(math.ceil(T / sample_dt)) + 1))
 
+    def accepted(path: CatchPath) -> bool:
+        return accept is None or accept(path)
+
     def search(name: str) -> CatchPath:
         build = PATH_SHAPES[name].build
         alpha = 1.0
-        least_accel: tuple[float, CatchPath] | None = None  # inside, but over the limit
+        # paths in the sampled workspace but over the limit, in the order tried: ``accept`` (the
+        # catcher's stop test integrates the braking hand, ~2 ms) is asked of them only if no
+        # alpha keeps to the limit, and then in order of their peak, so the answer is the one
+        # that asks least among those it passes (9 in 10 of the catcher's accept calls were here)
+        over_limit: list[tuple[float, CatchPath]] = []
         while True:
             path = build(t1, p1, v1, t2, p2, v2, alpha)
-            inside = bool(np.all(limits.contains(path.sample_many(ts)[0]))) and (accept is None or accept(path))
-            if inside and accel_limit is None:
-                return path
-            if inside:
+            inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
+            if inside and accel_limit is not None:
                 peak = float(np.max(path.max_abs_acceleration()))
-                if peak <= accel_limit:
+                if peak > accel_limit:
+                    over_limit.append((peak, path))
+                    inside = None  # decided below, by ``accept``, only if no alpha keeps to the limit
+                elif accepted(path):
                     return path
-                if least_accel is None or peak < least_accel[0]:
-                    least_accel = (peak, path)
+                else:
+                    inside = False
+            elif inside:
+                inside = accepted(path)
+                if inside:
+                    return path
             if alpha == 0.0:
-                if least_accel is not None:
-                    # no alpha keeps to the limit (a short, late re-plan): the one that asks least
-                    return least_accel[1]
-                return replace(path, within_workspace=inside)
+                # no alpha keeps to the limit (a short, late re-plan): the one that asks least
+                for _, least in sorted(over_limit, key=lambda c: c[0]):  # stable: the first of equal peaks
+                    if accepted(least):
+                        return least
+                # every over-limit path failed ``accept``, the alpha = 0 path among them if it was one
+                return replace(path, within_workspace=bool(inside))
             alpha *= alpha_factor
             if alpha < alpha_floor:
                 alpha = 0.0
