@@ -1,5 +1,7 @@
 """The catching sequence end to end in the twin: outcomes decided by the physics."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -160,3 +162,21 @@ def test_forearm_posture_at_the_catch_follows_the_path_to_its_end():
     assert abs(float(c @ v_catch)) < 1e-9
     c_now = closing_direction_wam(q_catch, forearm_angle(WAM_HOME, v_catch))
     assert abs(float(c_now @ v_catch)) > 0.1
+
+
+def test_replans_from_a_bang_bang_path_keep_its_shape():
+    """Toss seed 3245549629 (of the campaign with seed 7) with the eyes: the first catch plan, 0.35 s ahead, can
+    match no velocity with the cubic and takes the bang-bang path at alpha 0.66. The re-plans 15 ms later had
+    switched back to a cubic, which from the state the bang-bang path had reached matched only alpha 0.11-0.12,
+    and the ball went through the fingers. With ``keep_path_shape`` they keep the bang-bang path and the ball is
+    held."""
+    improved = policy("improved")
+    assert improved.keep_path_shape
+    switching = simulate_catch(3245549629, "improved", record=False,
+                               policy_obj=replace(improved, keep_path_shape=False))
+    shapes = [shape for _, shape, _ in switching.log.paths]
+    assert shapes[0] == "bang_bang" and "cubic" in shapes[1:]
+    assert min(alpha for _, shape, alpha in switching.log.paths[1:] if shape == "cubic") < 0.2
+    kept = simulate_catch(3245549629, "improved", record=False)
+    assert [shape for _, shape, _ in kept.log.paths] == ["bang_bang"] * len(kept.log.paths)
+    assert min(alpha for _, _, alpha in kept.log.paths) > 0.5 and kept.caught

@@ -107,6 +107,10 @@ class CatchPolicy:
     # (plan_catch_path; None: none)
     path_shape: str = "cubic"
     fallback_shape: str | None = None
+    # re-plans from a catch path of the fallback shape search that shape first, path_shape as its fallback
+    # (not in the thesis). Else a re-plan 15 ms after a bang-bang path matched alpha 0.66 can switch to a cubic
+    # that matches 0.12 from the state the bang-bang path reached (toss 3245549629, campaign seed 7)
+    keep_path_shape: bool = False
     # how the boards' colour is trained (2.3): "one_pose", the ball shown up close to camera 1, or
     # "volume", shown to both cameras at points spread over the flight (sim.vision_link; not in the thesis).
     # The thesis policy does worse with "volume" (34 against 45 of 100, seeds 300-399; 40 with true positions):
@@ -243,10 +247,12 @@ POLICIES: dict[str, CatchPolicy] = {
     # flight 197 of 600-799 with and without. As the only shape the bang-bang path does worse
     # (planning.paths.BangBangPath), and so does taking it wherever the cubic's alpha is below 0.3.
     # And a first catch plan that comes inside the 0.3 s hold gets its path (the catch time had frozen at the end
-    # of 4.3's initial motion): 391 + 198 unchanged, 292 -> 296 of 300 on fresh campaign seed 5
+    # of 4.3's initial motion): 391 + 198 unchanged, 292 -> 296 of 300 on fresh campaign seed 5.
+    # Then (session 8): re-plans keep the bang-bang shape once a plan took it (keep_path_shape): 392 + 198, and
+    # 295 of 300 with and without on fresh campaign seed 8
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
-                            fallback_shape="bang_bang",
+                            fallback_shape="bang_bang", keep_path_shape=True,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
@@ -558,11 +564,14 @@ class Catcher:
         """The path (the cubic of eqs. 4.6-4.11, or the policy's shapes) from the desired state now to
         (p2, alpha v2) at t2 (4.5.2)."""
         pol = self.policy
+        shape, fallback = pol.path_shape, pol.fallback_shape
+        if pol.keep_path_shape and self._on_catch_path and fallback is not None and self._path.shape == fallback:
+            shape, fallback = fallback, shape
         return plan_catch_path(t, *self._state_now(t), t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
                                pol.planner.limits, alpha_factor=pol.replan_alpha_factor,
                                accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None,
                                accept=None if pol.stop_clearance is None else self._stops_clear,
-                               shape=pol.path_shape, fallback_shape=pol.fallback_shape)
+                               shape=shape, fallback_shape=fallback)
 
     def _stops_clear(self, path: CatchPath) -> bool:
         """Whether the hand, meeting the ball as ``path`` ends, stops after the catch (4.7) no lower
