@@ -162,6 +162,16 @@ def test_the_finger_encoders_tell_a_ball_held_at_the_fingers_edges():
     assert rec.events and rec.events[0][0] == 2.0 and "edges" in rec.events[0][1]
 
 
+def test_the_finger_encoders_tell_a_ball_held_toward_one_finger():
+    P = G.GAME
+    rec = G.RoundRecord(0, 1, 0.0)
+    assert not G.held_across(1.0, [0.02, 0.02], P, rec)  # centred
+    assert not G.held_across(1.0, np.radians([-0.2, 2.6]), P, rec)  # a few degrees apart
+    assert rec.events == []
+    assert G.held_across(2.0, [-0.18, 0.59], P, rec)  # a floor pick-up 0.75 m out: 40 mm toward finger 1
+    assert rec.events and rec.events[0][0] == 2.0 and "toward one of them" in rec.events[0][1]
+
+
 def test_the_finger_encoders_tell_something_held_from_an_empty_hand():
     P = G.GAME
     assert G.holds_something([0.02, 0.03], P)  # round the ball, centred
@@ -429,6 +439,21 @@ def test_a_ball_behind_a_bin_is_not_raked_into_it_and_the_round_says_why():
     rec, states = _play_from_the_floor(game, (b[0] - 0.016, b[1] - 0.216, 0.0324))  # where a game's miss lay
     assert rec.status == G.STUCK and rec.rakes == 0 and "rake" not in states
     assert "behind bin1" in rec.cause and G.cause_kind(rec.cause) == "out of reach"
+
+
+def test_a_ball_picked_up_off_centre_is_set_down_and_picked_up_again_centred():
+    """Picked from the floor 0.75 m out, the ball is held 40 mm toward one finger (the fingers at about -0.18
+    and 0.59 rad), which a throw's swing can pull out (game seed 6, round 23): it is set down in front of the
+    base, picked up again there, centred, and thrown."""
+    game = _game()
+    rec, states = _play_from_the_floor(game, (0.6, -0.45, 0.0325))
+    assert rec.status == G.DONE, rec.events
+    assert rec.set_down and any("toward one of them" in e for _, e in rec.events)
+    assert states.count("pick") == 2 and states.index("set_down") < len(states) - states[::-1].index("pick")
+    seen = [float(e.split()[4]) for _, e in rec.events if e.startswith("eyes see the ball")]
+    assert len(seen) == 2 and seen[1] < seen[0] - 0.01  # the eyes see it nearer the hand the second time
+    assert rec.floor_recovered and rec.verified_in_hand and rec.thrown_back
+    assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0
 
 
 def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():

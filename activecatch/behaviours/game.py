@@ -123,6 +123,20 @@ def held_at_edges(t: float, q_fingers, params: "GameParams", rec: "RoundRecord |
     return True
 
 
+def held_across(t: float, q_fingers, params: "GameParams", rec: "RoundRecord | None" = None) -> bool:
+    """Whether the finger encoders' angles (rad) say a held ball sits off-centre along the fingers'
+    closing direction: one finger stopped by it early, the other closed past the middle (their
+    difference above ``GameParams.across_grip_q``); said in ``rec``'s events if so."""
+    q = np.asarray(q_fingers, float)
+    spread = float(np.max(q) - np.min(q))
+    if spread <= params.across_grip_q:
+        return False
+    if rec is not None:
+        rec.events.append((t, f"grip: the fingers at {math.degrees(q[0]):.0f} and {math.degrees(q[1]):.0f} deg hold "
+                              f"the ball off-centre toward one of them; setting it down to pick it up again"))
+    return True
+
+
 def cause_kind(cause: str | None) -> str | None:
     """The kind (``CAUSE_KINDS``) of a stuck round's cause string; None for no cause."""
     if cause is None:
@@ -269,6 +283,12 @@ class GameParams:
     #: balls 21-27 mm off at -0.9 to 0.8 deg, and all four below 0.6 deg slipped out in the swing and
     #: fell short; just after the catch, 0.5-1.6 deg within 19 mm, -3.3 to 0.5 deg at 22-33 mm)
     edge_grip_q: float = math.radians(0.6)
+    #: a held ball with the fingers' angles this far apart (rad) sits off-centre toward one finger and
+    #: is set down and picked up again too (choose, measured in the twin: a ball picked from the floor
+    #: 0.73-0.75 m out is held 40 mm toward one finger with the fingers at -0.18 and 0.59 rad, the eyes
+    #: seeing it 57 mm from the hand, and slipped out in a throw's swing (game seed 6, round 23); centred,
+    #: after a catch or a pick-up nearer in, the fingers stop within a few degrees of each other)
+    across_grip_q: float = 0.4
     #: where such a ball is set down (world x, y, m; choose: open foam in front of the base, toward
     #: the thrower, well inside the floor reach and clear of the bins)
     set_down_world: tuple[float, float] = (0.5, 0.0)
@@ -1064,7 +1084,8 @@ class CatchGame:
                 if d <= P.verify_radius:
                     rec.verified_in_hand = True
                     rec.floor_recovered = bool(ctx.get("picked")) and ctx["missed"]
-                    if not rec.set_down and held_at_edges(t, tw.hand.read().q[1:], P, rec):
+                    q_fingers = tw.hand.read().q[1:]
+                    if not rec.set_down and (held_at_edges(t, q_fingers, P, rec) or held_across(t, q_fingers, P, rec)):
                         return "set_down"
                     return "throw"
             rec.events.append((t, f"the eyes do not see the ball in the hand ({len(pts)} stereo samples)"))
