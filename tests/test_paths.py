@@ -163,6 +163,14 @@ def test_acceleration_limit_reported_and_clamped():
         clamp_acceleration([1, 2, 3], limit=0.0)
 
 
+def _alphas_tried(factor: float = 0.9, floor: float = 0.1) -> list[float]:
+    tried, a = [], 1.0
+    while a >= floor:
+        tried.append(a)
+        a *= factor
+    return tried + [0.0]
+
+
 def test_late_replan_takes_the_alpha_needing_least_acceleration():
     # 40 ms before the catch, the arm already moving at 2 m/s toward the point: no alpha
     # keeps to 15 m/s^2, and alpha = 0 (stop dead at the catch point) asks the most.
@@ -175,25 +183,13 @@ def test_late_replan_takes_the_alpha_needing_least_acceleration():
     path = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accel_limit=ACCEL_LIMIT)
     assert path.within_workspace and path.alpha > 0.0
     # the least of the tried alphas (1, 0.9, 0.81, ..., then 0)
-    tried, a = [], 1.0
-    while a >= 0.1:
-        tried.append(a)
-        a *= 0.9
-    tried.append(0.0)
-    best = min(float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration())) for a in tried)
+    best = min(float(np.max(CubicPath.build(t1, p1, v1, t2, p2, v2, a).max_abs_acceleration()))
+               for a in _alphas_tried())
     assert float(np.max(path.max_abs_acceleration())) == pytest.approx(best)
     # where an alpha does keep to the limit the largest such alpha is still the answer
     easy = plan_catch_path(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.5, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5], LIM,
                            accel_limit=ACCEL_LIMIT)
     assert easy.alpha == 1.0
-
-
-def _alphas_tried(factor: float = 0.9, floor: float = 0.1) -> list[float]:
-    tried, a = [], 1.0
-    while a >= floor:
-        tried.append(a)
-        a *= factor
-    return tried + [0.0]
 
 
 @settings(max_examples=80, deadline=None)

@@ -278,22 +278,16 @@ def plan_catch_path(
                 peak = float(np.max(path.max_abs_acceleration()))
                 if peak > accel_limit:
                     over_limit.append((peak, path))
-                    inside = None  # decided below, by ``accept``, only if no alpha keeps to the limit
                 elif accepted(path):
                     return path
-                else:
-                    inside = False
-            elif inside:
-                inside = accepted(path)
-                if inside:
-                    return path
+            elif inside and accepted(path):
+                return path
             if alpha == 0.0:
                 # no alpha keeps to the limit (a short, late re-plan): the one that asks least
                 for _, least in sorted(over_limit, key=lambda c: c[0]):  # stable: the first of equal peaks
                     if accepted(least):
                         return least
-                # every over-limit path failed ``accept``, the alpha = 0 path among them if it was one
-                return replace(path, within_workspace=bool(inside))
+                return replace(path, within_workspace=False)  # no alpha both inside and accepted
             alpha *= alpha_factor
             if alpha < alpha_floor:
                 alpha = 0.0
