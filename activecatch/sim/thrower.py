@@ -121,11 +121,18 @@ class Toss:
 
     def hand(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity of the ball centre while held at time t (world)."""
-        phi, phid = self.arm_angle(t)
-        u, z = self.swing_dir, np.array([0.0, 0.0, 1.0])
+        p, v = self._hand_at(*self.arm_angle(t))
+        return np.array(p), np.array(v)
+
+    def _hand_at(self, phi: float, phid: float) -> tuple[tuple, tuple]:
+        """``hand`` for an arm angle and rate, as floats: p = shoulder + L (sin(phi) u - cos(phi) z),
+        v = L phid (cos(phi) u + sin(phi) z), z up, element by element in numpy's order."""
+        s, c = math.sin(phi), math.cos(phi)
         L = self.arm_length
-        p = self.shoulder + L * (math.sin(phi) * u - math.cos(phi) * z)
-        v = L * phid * (math.cos(phi) * u + math.sin(phi) * z)
+        Lw = L * phid
+        (ux, uy, uz), (ox, oy, oz) = self.swing_dir.tolist(), self.shoulder.tolist()
+        p = (ox + L * (s * ux - c * 0.0), oy + L * (s * uy - c * 0.0), oz + L * (s * uz - c * 1.0))
+        v = (Lw * (c * ux + s * 0.0), Lw * (c * uy + s * 0.0), Lw * (c * uz + s * 1.0))
         return p, v
 
     def arm_quat(self, t: float) -> np.ndarray:
@@ -144,24 +151,38 @@ def drag_constant(ball: BallModel = DEFAULT.ball) -> float:
 
 
 def fly_with_drag(p0, v0, duration: float, k: float, dt: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
-    """Ball state after ``duration`` under gravity and quadratic drag (RK4)."""
-    g = DEFAULT_GRAVITY
-    p = np.array(p0, dtype=float)
-    v = np.array(v0, dtype=float)
+    """Ball state after ``duration`` under gravity and quadratic drag (RK4).
 
-    def acc(vel):
-        return g - k * np.linalg.norm(vel) * vel
-
+    Plain floats, in numpy's order of operations (bit for bit the array form
+    a = g - k |v| v): for a 6-state ODE numpy's per-call overhead dominates.
+    """
+    px, py, pz = np.array(p0, dtype=float).tolist()
+    vx, vy, vz = np.array(v0, dtype=float).tolist()
+    gx, gy, gz = DEFAULT_GRAVITY.tolist()
+    sqrt = math.sqrt
     n = max(1, int(round(duration / dt)))
     h = duration / n
+    h2, h6 = 0.5 * h, h / 6
     for _ in range(n):
-        k1v, k1p = acc(v), v
-        k2v, k2p = acc(v + 0.5 * h * k1v), v + 0.5 * h * k1v
-        k3v, k3p = acc(v + 0.5 * h * k2v), v + 0.5 * h * k2v
-        k4v, k4p = acc(v + h * k3v), v + h * k3v
-        p = p + h / 6 * (k1p + 2 * k2p + 2 * k3p + k4p)
-        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    return p, v
+        # stages: k1 = (a1, v), k2 = (a2, u), k3 = (a3, w), k4 = (a4, q)
+        ks = k * sqrt(vx * vx + vy * vy + vz * vz)
+        a1x, a1y, a1z = gx - ks * vx, gy - ks * vy, gz - ks * vz
+        ux, uy, uz = vx + h2 * a1x, vy + h2 * a1y, vz + h2 * a1z
+        ks = k * sqrt(ux * ux + uy * uy + uz * uz)
+        a2x, a2y, a2z = gx - ks * ux, gy - ks * uy, gz - ks * uz
+        wx, wy, wz = vx + h2 * a2x, vy + h2 * a2y, vz + h2 * a2z
+        ks = k * sqrt(wx * wx + wy * wy + wz * wz)
+        a3x, a3y, a3z = gx - ks * wx, gy - ks * wy, gz - ks * wz
+        qx, qy, qz = vx + h * a3x, vy + h * a3y, vz + h * a3z
+        ks = k * sqrt(qx * qx + qy * qy + qz * qz)
+        a4x, a4y, a4z = gx - ks * qx, gy - ks * qy, gz - ks * qz
+        px = px + h6 * (vx + 2 * ux + 2 * wx + qx)
+        py = py + h6 * (vy + 2 * uy + 2 * wy + qy)
+        pz = pz + h6 * (vz + 2 * uz + 2 * wz + qz)
+        vx = vx + h6 * (a1x + 2 * a2x + 2 * a3x + a4x)
+        vy = vy + h6 * (a1y + 2 * a2y + 2 * a3y + a4y)
+        vz = vz + h6 * (a1z + 2 * a2z + 2 * a3z + a4z)
+    return np.array([px, py, pz]), np.array([vx, vy, vz])
 
 
 DEFAULT_GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -298,12 +319,13 @@ class ThrowerActor:
         self._k_release = int(round(toss.t_release / dt))
         self._k_end = int(math.ceil((toss.t_release + toss.t_follow) / dt)) + 1
         ticks = np.arange(self._k_end + 1) * dt
+        angles = [toss.arm_angle(t) for t in ticks]
         self._ball_qpos = np.zeros((self._k_release + 1, 7))
         self._ball_qvel = np.zeros((self._k_release + 1, 6))
-        for k in range(self._k_release):
-            p, v = toss.hand(ticks[k])
-            self._ball_qpos[k, :3] = p
-            self._ball_qvel[k, :3] = v
+        if self._k_release > 0:
+            held = [toss._hand_at(phi, phid) for phi, phid in angles[: self._k_release]]
+            self._ball_qpos[: self._k_release, :3] = [p for p, _ in held]
+            self._ball_qvel[: self._k_release, :3] = [v for _, v in held]
         self._ball_qpos[:, 3] = 1.0
         self._ball_qpos[self._k_release, :3] = toss.p_release
         self._ball_qvel[self._k_release, :3] = toss.v_release
@@ -311,7 +333,7 @@ class ThrowerActor:
         # the swing's axis is fixed, so the arm's orientation is a function of its angle alone
         axis = np.cross(toss.swing_dir, [0.0, 0.0, 1.0])
         axis /= np.linalg.norm(axis)
-        half = 0.5 * np.array([toss.arm_angle(t)[0] for t in ticks])
+        half = 0.5 * np.array([phi for phi, _ in angles])
         self._arm_quat = np.column_stack([np.cos(half), np.outer(np.sin(half), axis)])
         self._arm_rest = toss.arm_quat(toss.t_release + 2 * toss.t_follow)
 
