@@ -363,21 +363,32 @@ def triangulate_rays(o1, u1, o2, u2, min_angle: float = 1e-6) -> StereoPoint:
     """
     o1, o2 = finite_vector(o1, 3, "o1"), finite_vector(o2, 3, "o2")
     u1, u2 = finite_vector(u1, 3, "u1"), finite_vector(u2, 3, "u2")
-    n1, n2 = np.linalg.norm(u1), np.linalg.norm(u2)
+    # plain floats in numpy's order (norms and dot products summed left to right,
+    # np.cross's products): the array form's bits at a fifth of its cost
+    (ax, ay, az), (bx, by, bz) = u1.tolist(), u2.tolist()
+    n1, n2 = math.sqrt(ax * ax + ay * ay + az * az), math.sqrt(bx * bx + by * by + bz * bz)
     if n1 == 0.0 or n2 == 0.0:
         raise ValueError("ray directions must be non-zero")
-    u1, u2 = u1 / n1, u2 / n2
-    if np.linalg.norm(np.cross(u1, u2)) < math.sin(min_angle):
+    ax, ay, az = ax / n1, ay / n1, az / n1
+    bx, by, bz = bx / n2, by / n2, bz / n2
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    if math.sqrt(cx * cx + cy * cy + cz * cz) < math.sin(min_angle):
         return StereoPoint(None, False, "parallel lines of sight: no intersection")
-    w = o1 - o2
-    b, d, e = float(u1 @ u2), float(u1 @ w), float(u2 @ w)
+    (o1x, o1y, o1z), (o2x, o2y, o2z) = o1.tolist(), o2.tolist()
+    wx, wy, wz = o1x - o2x, o1y - o2y, o1z - o2z
+    b = ax * bx + ay * by + az * bz
+    d = ax * wx + ay * wy + az * wz
+    e = bx * wx + by * wy + bz * wz
     den = 1.0 - b * b
     s1 = (b * e - d) / den
     s2 = (e - b * d) / den
     if s1 <= 0.0 or s2 <= 0.0:
         return StereoPoint(None, False, "diverging lines of sight: closest approach behind a camera")
-    p1, p2 = o1 + s1 * u1, o2 + s2 * u2
-    return StereoPoint(0.5 * (p1 + p2), True, "", float(np.linalg.norm(p1 - p2)))
+    p1x, p1y, p1z = o1x + s1 * ax, o1y + s1 * ay, o1z + s1 * az
+    p2x, p2y, p2z = o2x + s2 * bx, o2y + s2 * by, o2z + s2 * bz
+    mx, my, mz = p1x - p2x, p1y - p2y, p1z - p2z
+    p = np.array([0.5 * (p1x + p2x), 0.5 * (p1y + p2y), 0.5 * (p1z + p2z)])
+    return StereoPoint(p, True, "", math.sqrt(mx * mx + my * my + mz * mz))
 
 
 def _offsets(mount_offsets) -> tuple[np.ndarray, np.ndarray]:
