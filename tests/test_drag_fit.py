@@ -162,8 +162,12 @@ def test_predict_any_order_and_backward():
     assert pos.shape == vel.shape == (6, 3)
     for i, ti in enumerate(tq):
         p1, v1 = fit.predict(ti)
-        np.testing.assert_allclose(pos[i], p1, atol=1e-12)
+        np.testing.assert_allclose(pos[i], p1, atol=1e-12)  # (a batch runs backward times in a chain)
         np.testing.assert_allclose(vel[i], v1, atol=1e-12)
+        for t_one in (float(ti), np.array([ti])):  # a float's own path: the bits of a one-time array
+            p2, v2 = fit.predict(t_one)
+            np.testing.assert_array_equal(p1, np.reshape(p2, 3))
+            np.testing.assert_array_equal(v1, np.reshape(v2, 3))
     # backward to the samples and forward to 0.9 s agree with the true path
     np.testing.assert_allclose(pos[[1, 2, 3]], [Pe[0], Pe[6], Pe[19]], atol=1e-6)
     np.testing.assert_allclose(pos[0], Pe[-1], atol=1e-6)

@@ -187,6 +187,22 @@ def test_cartesian_to_joint_desired_round_trip():
         wc.cartesian_to_joint_desired(WAM_HOME, [0.1, np.nan, 0.0], np.zeros(3), np.zeros(3))
 
 
+def test_joint_position_for_is_the_position_part_of_cartesian_to_joint_desired():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q_true = WAM_HOME + rng.uniform(-0.8, 0.8, 4)
+        p = wam.endpoint(q_true) + rng.uniform(-0.05, 0.05, 3)
+        seed = q_true + rng.uniform(-0.1, 0.1, 4)
+        full = wc.cartesian_to_joint_desired(WAM_HOME, p, np.zeros(3), np.zeros(3), seed)
+        q, ok = wc.joint_position_for(WAM_HOME, p, seed)
+        assert ok == full.success
+        np.testing.assert_array_equal(q, full.q)
+    q, ok = wc.joint_position_for(WAM_HOME, [3.0, 0.0, 0.0])  # out of reach
+    assert not ok and np.all(np.isfinite(q))
+    with pytest.raises(ValueError):
+        wc.joint_position_for(WAM_HOME, [0.1, np.inf, 0.0])
+
+
 def test_mapper_gives_a_consistent_joint_path():
     p0 = wam.endpoint(WAM_HOME)
     path = CubicPath.build(0.0, p0, np.zeros(3), 0.4, p0 + [0.0, 0.45, -0.2], [0.0, 1.69, -0.75])

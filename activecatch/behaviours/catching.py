@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activecatch.control.wam_controllers import CartesianJointMapper, cartesian_to_joint_desired
+from activecatch.control.wam_controllers import CartesianJointMapper, cartesian_to_joint_desired, joint_position_for
 from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
 from activecatch.calibration.joints import JointCorrection
 from activecatch.config import DEFAULT, GRAVITY
@@ -546,11 +546,11 @@ class Catcher:
         q = self._q_d.copy()
         n = max(1, math.ceil((t_catch - t) / step))
         for k in range(1, n + 1):
-            p, v, a = self._planned(t + (t_catch - t) * k / n)
-            jd = cartesian_to_joint_desired(q, p, v, a, q)
-            if not jd.success:
+            p, _, _ = self._planned(t + (t_catch - t) * k / n)
+            q_k, ok = joint_position_for(q, p, q)
+            if not ok:
                 break
-            q = jd.q
+            q = q_k
         return q
 
     def _correct_end(self, t: float, p_catch) -> None:

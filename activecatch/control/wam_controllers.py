@@ -437,6 +437,44 @@ def _damped_jjt(J: np.ndarray, singular_threshold: float) -> np.ndarray:
     return JJ
 
 
+def _position_solve(q_now, p_d: np.ndarray, q: np.ndarray, tol: float, max_iter: int):
+    """q with FK(q) = p_d: Newton's method on the position from ``q`` (minimum-norm steps),
+    ``wam_ik.position_ik`` from the seed where it does not converge or leaves the joint
+    limits. Returns (q, error m, success, (p, J, S) at q for the rates, or None if failed)."""
+    ok = False
+    err = math.inf
+    for _ in range(max_iter + 1):
+        T = wd.frames(q)
+        p, J, S = wd.endpoint_jacobian_from_frames(T)
+        e = p_d - p
+        err = math.sqrt(float(e @ e))
+        if err < tol:
+            ok = bool(((q >= _LO) & (q <= _HI)).all())
+            break
+        try:
+            q = q + J.T @ np.linalg.solve(J @ J.T, e)
+        except np.linalg.LinAlgError:
+            break
+        if not np.isfinite(q).all():
+            break
+    if ok:
+        return q, err, True, (p, J, S)
+    seed = q if np.isfinite(q).all() else finite_vector(q_now, 4, "q_now")
+    res = wam_ik.position_ik(p_d, np.clip(seed, _LO, _HI), tol=tol)
+    if not res.success:
+        return res.q, res.error, False, None
+    return res.q, res.error, True, wd.endpoint_jacobian_from_frames(wd.frames(res.q))
+
+
+def joint_position_for(q_now, p_d, q_seed=None, *, tol: float = 1e-7, max_iter: int = 8) -> tuple[np.ndarray, bool]:
+    """The position part of ``cartesian_to_joint_desired`` alone (its q and success, the
+    same bits), for callers that need no rates: (q, success)."""
+    p = finite_vector(p_d, 3, "p_d")
+    q = finite_vector(q_now if q_seed is None else q_seed, 4, "q_seed").copy()
+    q, _, ok, _ = _position_solve(q_now, p, q, tol, max_iter)
+    return q, ok
+
+
 def cartesian_to_joint_desired(q_now, p_d, v_d, a_d, q_seed=None, *, tol: float = 1e-7, max_iter: int = 8,
                                singular_threshold: float = 1e-2) -> JointDesired:
     """Joint-space desired motion for an end-point path sample (p_d, v_d, a_d)
@@ -457,29 +495,10 @@ def cartesian_to_joint_desired(q_now, p_d, v_d, a_d, q_seed=None, *, tol: float 
         raise ValueError("p_d, v_d, a_d must be finite 3-vectors")
     p_d, v_d, a_d = x
     q = finite_vector(q_now if q_seed is None else q_seed, 4, "q_seed").copy()
-    ok = False
-    err = math.inf
-    for _ in range(max_iter + 1):
-        T = wd.frames(q)
-        p, J, S = wd.endpoint_jacobian_from_frames(T)
-        e = p_d - p
-        err = math.sqrt(float(e @ e))
-        if err < tol:
-            ok = bool(((q >= _LO) & (q <= _HI)).all())
-            break
-        try:
-            q = q + J.T @ np.linalg.solve(J @ J.T, e)
-        except np.linalg.LinAlgError:
-            break
-        if not np.isfinite(q).all():
-            break
+    q, err, ok, at_q = _position_solve(q_now, p_d, q, tol, max_iter)
     if not ok:
-        seed = q if np.isfinite(q).all() else finite_vector(q_now, 4, "q_now")
-        res = wam_ik.position_ik(p_d, np.clip(seed, _LO, _HI), tol=tol)
-        if not res.success:
-            return JointDesired(res.q, np.zeros(4), np.zeros(4), False, res.error)
-        q, err = res.q, res.error
-        p, J, S = wd.endpoint_jacobian_from_frames(wd.frames(q))
+        return JointDesired(q, np.zeros(4), np.zeros(4), False, err)
+    p, J, S = at_q
     # q' = J^T y with J J^T y = v; differentiating J q' = v gives
     # q'' = J^+ (a - J' q') + (1 - J^+ J) J'^T y
     JJi = np.linalg.inv(_damped_jjt(J, singular_threshold))

@@ -492,6 +492,20 @@ class DragFit:
         v = np.array(self._vs) + self._W @ d[3:_NX]
         return tuple(p), tuple(v)
 
+    def _predict_one(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``predict`` at one time (float), by the same steps as its loops."""
+        k, b, h, t_last = self.k, tuple(self.lift), self.step, self._t_last
+        if t >= t_last:
+            dt = t - t_last
+            n = int(dt / h)
+            p, v = self._flight_ahead(n)
+            rest = dt - n * h
+            if rest > 0.0:
+                p, v = _rk4_ball(p, v, rest, h, k, self.gravity, b)
+        else:
+            p, v = _rk4_ball(*self._state_last(), t - t_last, h, k, self.gravity, b)
+        return np.array(p), np.array(v)
+
     def predict(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (position, velocity) at time(s) ``t`` (s), WAM frame.
 
@@ -501,6 +515,10 @@ class DragFit:
             raise ValueError("DragFit has no points yet; call update() first")
         if self._ref is None:
             return self.parabolic.predict(t)
+        if isinstance(t, float):  # the planners ask one time at a time: the loops below for one element
+            if not math.isfinite(t):
+                raise ValueError("prediction times must be finite")
+            return self._predict_one(float(t))
         t_arr = np.asarray(t, dtype=float)
         if t_arr.ndim > 1:
             raise ValueError(f"t must be a scalar or a 1-D array, got shape {t_arr.shape}")
@@ -509,7 +527,6 @@ class DragFit:
         flat = np.atleast_1d(t_arr)
         P = np.empty((flat.size, 3))
         V = np.empty((flat.size, 3))
-        p_last, v_last = self._state_last()
         k, b = self.k, tuple(self.lift)
         order = np.argsort(flat, kind="stable")
         t_last = self._t_last
@@ -524,8 +541,11 @@ class DragFit:
             if rest > 0.0:
                 p, v = _rk4_ball(p, v, rest, h, k, self.gravity, b)
             P[i], V[i] = p, v
-        p, v, t_now = p_last, v_last, t_last
-        for i in order[flat[order] < t_last][::-1]:
+        before = order[flat[order] < t_last][::-1]
+        if len(before):  # backward from the estimate at the last sample
+            p, v = self._state_last()
+        t_now = t_last
+        for i in before:
             ti = float(flat[i])
             p, v = _rk4_ball(p, v, ti - t_now, h, k, self.gravity, b)
             t_now = ti
