@@ -208,8 +208,7 @@ class ErroneousGimbal:
         qd_d = np.asarray(qd_d, dtype=float)
         if q_d.shape != (2,) or qd_d.shape != (2,):
             raise ValueError(f"q_d and qd_d must have shape (2,), got {q_d.shape} and {qd_d.shape}")
-        key = (kp if np.isscalar(kp) else tuple(np.asarray(kp, float).tolist()),
-               kd if np.isscalar(kd) else tuple(np.asarray(kd, float).tolist()))
+        key = (_gain_key(kp), _gain_key(kd))
         if key != getattr(self, "_gain_key", None):  # the gains rarely change: convert once
             k2 = self._k**2
             self._gains = (np.broadcast_to(np.asarray(kp, float), (2,)) / k2,
@@ -226,6 +225,13 @@ class ErroneousGimbal:
 
     def set_reported_q(self, q_reported) -> None:
         self._inner.set_q(self.true_from_reported(_arr(q_reported, (2,), "q_reported")))
+
+
+def _gain_key(k):
+    """A servo gain (a scalar or per-joint values) as a hashable value to compare with the last."""
+    if type(k) is tuple:  # the eyes' own gains (EyeParams.kp/kd): the key as it is
+        return k
+    return k if np.isscalar(k) else tuple(np.asarray(k, float).tolist())
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

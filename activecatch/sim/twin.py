@@ -82,7 +82,7 @@ class TwinJointDevice:
 
     def _quantise(self, q: np.ndarray) -> np.ndarray:
         res = self._sensor.resolution
-        return np.round(q / res) * res
+        return np.rint(q / res) * res  # np.round(x) without its dispatch (it calls rint)
 
     def reset_sensors(self) -> None:
         self._q_meas = self._quantise(self._twin.data.qpos[self._qpos])
