@@ -322,20 +322,23 @@ class EyeSystem:
             if self.params.controller == "pd":
                 tau_ff = fd.gravity_vector(s.q, ctrl.a_hat)
             else:
-                # one state array and one regressor for both the adaptation and the
-                # feed-forward (same arithmetic as ctrl.adapt + fd.regressor)
+                # one state and one regressor for both the adaptation and the
+                # feed-forward (same arithmetic as ctrl.adapt + fd.regressor), in
+                # plain floats per joint: a third of the cost of (2,) arrays
                 x = np.array((s.q, s.qd, q_d, qd_d, qdd_d), dtype=float)
-                if x.shape != (5, 2) or not np.isfinite(x).all():
+                if x.shape != (5, 2) or not all(map(math.isfinite, x.ravel().tolist())):
                     raise ValueError(f"camera {cam.index}: non-finite eye state or set point")
+                q, qd, (r1, r2), (w1, w2), (a1, a2) = x.tolist()
                 lam = ctrl.lam
-                e, ed = x[0] - x[2], x[1] - x[3]
-                qd_r, qdd_r = x[3] - lam * e, x[4] - lam * ed
+                e1, e2, ed1, ed2 = q[0] - r1, q[1] - r2, qd[0] - w1, qd[1] - w2  # q~, q~'
+                qd_r, qdd_r = (w1 - lam * e1, w2 - lam * e2), (a1 - lam * ed1, a2 - lam * ed2)
                 if self.adapting and ctrl.coulomb_eps == 0.0:
-                    Y = ctrl._adapt_at(checks.time_stamp(t), x[0], x[1], qd_r, qdd_r, ed + lam * e)
+                    s_slide = np.array([ed1 + lam * e1, ed2 + lam * e2])  # s of eq. 3.9
+                    Y = ctrl._adapt_at(checks.time_stamp(t), q, qd, qd_r, qdd_r, s_slide)
                 else:
                     if self.adapting:
                         ctrl.adapt(t, s.q, s.qd, q_d, qd_d, qdd_d)
-                    Y = fd.regressor(x[0], x[1], qd_r, qdd_r)
+                    Y = fd.regressor(q, qd, qd_r, qdd_r)
                 tau_ff = Y @ ctrl.a_hat
             cam.gimbal.command_servo(q_d, qd_d, self.params.kp, self.params.kd, tau_ff)
 

@@ -278,6 +278,7 @@ class SlotineLiAdaptiveController(FeedForwardController):
                   s: np.ndarray) -> np.ndarray:
         """``adapt`` for a validated state given by its reference (qr', qr'', s
         of eqs. 3.9-3.10) -- the 400 Hz eye block's path, same arithmetic.
+        ``q``, ``qd``, ``qd_r``, ``qdd_r``: two floats each (arrays or tuples); ``s`` an array.
         Returns the regressor Y(q, q', qr', qr'') (this controller's buffer,
         overwritten by the next call) for the caller's feed-forward."""
         Y = fd.regressor(q, qd, qd_r, qdd_r, self.coulomb_eps, out=self._Ya)
