@@ -70,8 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--tosses", type=_positive_int, default=75, help="number of tosses (positive integer)")
     camp.add_argument("--seed", type=_seed, default=0, help="campaign seed (non-negative integer)")
     camp.add_argument("--policy", choices=POLICY_CHOICES, default="thesis", help="catching policy")
-    camp.add_argument("--workers", type=_positive_int, default=1, help="worker processes (positive integer)")
+    camp.add_argument("--workers", type=_positive_int, default=1,
+                      help="worker processes, or tosses in flight on Ray (positive integer)")
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
+    camp.add_argument("--backend", choices=("processes", "ray"), default="processes",
+                      help="local processes, or Ray tasks (a local Ray instance, or the cluster at --ray-address)")
+    camp.add_argument("--ray-address", default=None,
+                      help="Ray cluster to run on ('auto': the one 'ray start' began here; host:port); "
+                           "needs --backend ray")
 
     game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
     game.add_argument("--rounds", type=_positive_int, default=10, help="number of rounds (positive integer)")
@@ -117,9 +123,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "game":
         return _game(args)
     if args.command == "campaign":
-        from activecatch.experiments.campaign import run_campaign
+        from activecatch.experiments.campaign import BackendError, run_campaign
 
-        summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out)
+        if args.ray_address is not None and args.backend != "ray":
+            print("activecatch campaign: --ray-address needs --backend ray", file=sys.stderr)
+            return 2
+        try:
+            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
+                                   backend=args.backend, ray_address=args.ray_address)
+        except BackendError as err:
+            print(f"activecatch campaign: {err}", file=sys.stderr)
+            return 2
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "longest_catch_run",
             "sim_per_wall")}, indent=2))

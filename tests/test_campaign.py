@@ -130,3 +130,58 @@ def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         campaign.run_tosses([0, 1, 2, 3], "thesis", 1, path, fn=work, progress=False)
     assert [json.loads(x)["index"] for x in path.read_text().splitlines()] == [0, 1]
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray instance of 2 CPUs for this module's Ray tests (run_tosses uses the one it finds)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_the_ray_backend_gives_the_processes_lines(two_campaigns, local_ray, tmp_path):
+    (out1, s1), _ = two_campaigns
+    s = run_campaign(4, 5, "thesis", 2, tmp_path, progress=False, backend="ray")
+    assert (tmp_path / "results.jsonl").read_text() == (out1 / "results.jsonl").read_text()
+    for key in ("tosses", "caught", "success_rate", "ci95", "misses_by_mode", "sim_seconds"):
+        assert s[key] == s1[key], key
+    assert s["backend"] == "ray" and s1["backend"] == "processes"
+    assert local_ray.is_initialized()  # an instance the campaign found is left running
+
+
+def test_the_ray_backend_records_a_raising_toss_and_keeps_the_rest(local_ray, tmp_path):
+    def work(seed, policy):
+        if seed == 2:
+            raise RuntimeError("boom")
+        return {"seed": seed, "policy": policy, "caught": True, "failure_mode": None, "sim_seconds": 1.0}
+
+    res = campaign.run_tosses([0, 1, 2, 3, 4], "thesis", 2, tmp_path / "r.jsonl", fn=work, progress=False,
+                              backend="ray")
+    assert [r["index"] for r in res] == [0, 1, 2, 3, 4]
+    assert res[2]["failure_mode"] == campaign.ERROR_MODE and "boom" in res[2]["error"]
+    assert all(r["caught"] for i, r in enumerate(res) if i != 2)
+
+
+def test_backend_arguments_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="backend"):
+        run_campaign(2, 0, "thesis", 1, tmp_path / "x", backend="mpi")
+    assert not (tmp_path / "x").exists()  # refused before anything is written
+    with pytest.raises(ValueError, match="ray_address"):
+        campaign.run_tosses([0], "thesis", 1, tmp_path / "r.jsonl", ray_address="auto")
+
+
+def test_the_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_ray(name, *args, **kwargs):
+        if name == "ray":
+            raise ImportError("No module named 'ray'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    with pytest.raises(campaign.BackendError, match="needs Ray"):
+        campaign.run_tosses([0], "thesis", 1, tmp_path / "r.jsonl", backend="ray", progress=False)

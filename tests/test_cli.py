@@ -76,6 +76,18 @@ def test_catch_replays_a_campaign_toss(tmp_path, capsys):
     assert '"caught"' in capsys.readouterr().out
 
 
+def test_campaign_backend_errors_are_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "c"
+    assert main(["campaign", "--tosses", "1", "--out", str(out), "--ray-address", "auto"]) == 2
+    assert "needs --backend ray" in capsys.readouterr().err
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    # no Ray cluster was started on this machine: 'auto' finds none
+    assert main(["campaign", "--tosses", "1", "--out", str(out), "--backend", "ray", "--ray-address", "auto"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no Ray cluster" in err[0]
+    assert not (out / "results.jsonl").exists()  # refused before anything was written
+
+
 def test_campaign_writes_results_and_summary(tmp_path, capsys):
     assert main(["campaign", "--tosses", "1", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())

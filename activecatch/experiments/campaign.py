@@ -11,6 +11,13 @@ Toss ``i`` of a campaign with seed ``S`` gets the toss seed
 only, so any toss can be replayed alone with ``activecatch catch --seed <toss
 seed>``, and the results do not depend on the number of workers.
 
+Backends: ``processes`` runs the tosses on W local processes; ``ray`` runs them
+as Ray tasks, at most W at a time, on a local Ray instance of W CPUs or on the
+Ray cluster at ``ray_address`` (every node with this package installed, e.g. the
+same clone set up by ``activecatch.sh``): a campaign of many thousands of tosses
+over several machines. A toss's result is a function of its seed alone, so both
+give the same lines.
+
 Files: ``results.jsonl`` gets one line per toss as soon as it finishes (a
 crash loses nothing) and is rewritten in index order at the end;
 ``summary.json`` is written at the end. Wall-clock time is measured only to
@@ -25,6 +32,7 @@ import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager, nullcontext
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
@@ -33,6 +41,7 @@ import numpy as np
 
 Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
 POLICY_NAMES = ("thesis", "improved", "snatch")
+BACKENDS = ("processes", "ray")
 ERROR_MODE = "error"  # a toss whose simulation raised: counted as not caught
 
 
@@ -97,16 +106,80 @@ def _run_one(fn: Callable[[int, str], dict], index: int, seed: int, policy: str)
                 "error": f"{type(err).__name__}: {err}", "sim_seconds": 0.0}
 
 
+class BackendError(ValueError):
+    """A backend that cannot run here (Ray not installed, no cluster at the address)."""
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise BackendError("the ray backend needs Ray: pip install 'activecatch[campaign]' (or 'ray')") from None
+    return ray
+
+
+def _ray_task(fn: Callable[[int, str], dict], index: int, seed: int, policy: str) -> dict:
+    init_worker()
+    return _run_one(fn, index, seed, policy)
+
+
+@contextmanager
+def _ray_session(workers: int, address: str | None):
+    """The Ray module, joined to the instance this process has already joined, else to the
+    cluster at ``address`` (``"auto"``: the one ``ray start`` began on this machine), else to
+    a local instance of ``workers`` CPUs; one started here is shut down at the end."""
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started:
+        where = {"address": address} if address else {"num_cpus": workers}
+        try:
+            ray.init(include_dashboard=False, log_to_driver=False, **where)
+        except ConnectionError as err:
+            raise BackendError(f"no Ray cluster at {address!r}: {err}") from None
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _ray_results(ray, fn: Callable[[int, str], dict], seeds: list[int], policy: str, workers: int):
+    """``_run_one`` of every seed as Ray tasks of one CPU each, at most ``workers`` in flight,
+    yielded as they finish."""
+    task = ray.remote(num_cpus=1)(_ray_task)
+    queue = list(enumerate(seeds))[::-1]  # popped from the end: index order
+    pending: list = []
+    while queue or pending:
+        while queue and len(pending) < workers:
+            i, s = queue.pop()
+            pending.append(task.remote(fn, i, s, policy))
+        ready, pending = ray.wait(pending, num_returns=1)
+        for ref in ready:
+            yield ray.get(ref)
+
+
 def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
-               progress: bool = True, desc: str | None = None) -> list[dict]:
+               progress: bool = True, desc: str | None = None, backend: str = "processes",
+               ray_address: str | None = None) -> list[dict]:
     """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
-    context; one worker runs in this process). Each result line goes to
-    ``results_path`` (JSON lines) as it arrives; at the end the file is
-    rewritten in index order. Returns the results in index order."""
+    context; one worker runs in this process), or with ``backend="ray"`` as Ray tasks,
+    ``workers`` at a time (``_ray_results``, on the cluster at ``ray_address``). Each
+    result line goes to ``results_path`` (JSON lines) as it arrives; at the end the file
+    is rewritten in index order. Returns the results in index order."""
     if workers <= 0:
         raise ValueError(f"workers must be positive, got {workers}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if ray_address is not None and backend != "ray":
+        raise ValueError("ray_address is for the ray backend")
     results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
+    session = _ray_session(workers, ray_address) if backend == "ray" else nullcontext()
+    with session as ray:  # joined before anything is written: a cluster not found loses nothing
+        return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray)
+
+
+def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, desc, ray) -> list[dict]:
     from tqdm import tqdm
 
     bar = tqdm(total=len(seeds), desc=desc or policy, unit="toss", file=sys.stderr, disable=not progress)
@@ -121,7 +194,10 @@ def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Ca
                 bar.update(1)
                 bar.set_postfix(caught=sum(bool(r.get("caught")) for r in done.values()))
 
-            if workers == 1 or len(seeds) <= 1:
+            if ray is not None:
+                for res in _ray_results(ray, fn, seeds, policy, workers):
+                    keep(res)
+            elif workers == 1 or len(seeds) <= 1:
                 for i, s in enumerate(seeds):
                     keep(_run_one(fn, i, s, policy))
             else:
@@ -167,9 +243,10 @@ def summarise_results(results: list[dict]) -> dict:
     }
 
 
-def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, progress: bool = True) -> dict:
-    """N seeded tosses of ``policy`` on W processes; writes ``results.jsonl`` and
-    ``summary.json`` in ``out_dir`` and returns the summary (5.2)."""
+def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, progress: bool = True,
+                 backend: str = "processes", ray_address: str | None = None) -> dict:
+    """N seeded tosses of ``policy`` on W processes (or W at a time on Ray: ``run_tosses``);
+    writes ``results.jsonl`` and ``summary.json`` in ``out_dir`` and returns the summary (5.2)."""
     tosses, seed, workers = int(tosses), int(seed), int(workers)
     check_policy(policy)
     if tosses <= 0:
@@ -178,11 +255,14 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         raise ValueError(f"workers must be positive, got {workers}")
     if seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [toss_seed(seed, i) for i in range(tosses)]
     t0 = time.perf_counter()  # speed report only
-    results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress)
+    results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress, backend=backend,
+                         ray_address=ray_address)
     wall = time.perf_counter() - t0
     summary = summarise_results(results)
     summary.update(
@@ -191,6 +271,7 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         policy=policy,
         seed=seed,
         workers=workers,
+        backend=backend,
         toss_seeds="toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
         results="results.jsonl",
     )
