@@ -187,6 +187,7 @@ class TrackerBase:
         self.use_nominal_delay = bool(use_nominal_delay)
         self._path_fn: PathFn | None = None
         self._path_weight = np.zeros(self.n_joints)
+        self._blends = False  # a path with a non-zero weight: decided in set_path_prediction, not at 400 Hz
         self.n_missed = 0
         self.n_rejected = 0
 
@@ -205,12 +206,13 @@ class TrackerBase:
             raise ValueError("path prediction must be callable fn(t) -> (q, qd, qdd) or None")
         self._path_fn = fn
         self._path_weight = w if fn is not None else np.zeros(self.n_joints)
+        self._blends = fn is not None and bool(np.any(w))
 
     def reference(self, t: float) -> Reference:
         """Joint targets (q_d, qd_d, qdd_d) at time ``t`` for the eye controller."""
         t = _finite("t", t)
         own = self._own_reference(t)
-        if self._path_fn is None or not np.any(self._path_weight):
+        if not self._blends:
             return own
         path = self._path_fn(t)
         if len(path) != 3:
