@@ -123,7 +123,11 @@ class EyeSystem:
                 tracker = KalmanJointTracker(2, params.kalman_tracker)
             ctrl = fc.SlotineLiAdaptiveController(kp=params.kp, kd=params.kd, lam=params.lam,
                                                   gamma=gamma, a0=a0.copy())
-            self.cameras.append(_Camera(k + 1, g, tracker, ctrl, EyeHistory(2, 1024, 0.005)))
+            # the tracker's eye history, when it keeps the same span, is the one
+            # eq. 3.33 needs here too: one record per tick, not two identical ones
+            h = tracker.history
+            history = h if (h.capacity, h.max_extrapolation_s) == (1024, 0.005) else EyeHistory(2, 1024, 0.005)
+            self.cameras.append(_Camera(k + 1, g, tracker, ctrl, history))
         self._samples: list[StereoSample] = []
         self._paired_until = -math.inf
         self._last_p_feg: np.ndarray | None = None  # the latest triangulated object
@@ -293,7 +297,8 @@ class EyeSystem:
         self._path_memo.clear()
         states = [c.gimbal.read() for c in self.cameras]
         for cam, s in zip(self.cameras, states):
-            cam.history.record(t, s.q)
+            if cam.history is not cam.tracker.history:
+                cam.history.record(t, s.q)
             cam.tracker.record_eye(t, s.q)
         for packet in self.link.receive(t):
             self._handle(packet, t)
