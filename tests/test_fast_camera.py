@@ -312,6 +312,27 @@ def test_clearance_test_is_conservative(twin):
     assert n_clear > 50 and n_blocked > 30
 
 
+def test_geoms_wholly_inside_the_near_plane_hide_nothing(twin):
+    """The eye's own base and yoke lie within the render's near-plane distance of its focal
+    point, which clips them, at any pan and tilt: they are no occluders for that camera (they
+    are for the other eye), and the floor plane always is one."""
+    fc = FastCameras(twin.model, twin.ix.feg_cameras, _orange_table())
+    m, d = twin.model, twin.data
+    names = {g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in fc._occluders}
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        _place(twin, [rng.uniform(0.0, 3.0), rng.uniform(-1.0, 1.0), rng.uniform(0.1, 2.0)])
+        mujoco.mj_forward(m, d)
+        for k, own in ((0, "feg1_"), (1, "feg2_")):
+            O = np.array(d.cam_xpos[twin.ix.feg_cameras[k]])
+            gids = np.array(list(names))
+            kept = dict(zip(gids.tolist(), fc._past_near(d, O, gids).tolist()))
+            inside = {names[g] for g, keep in kept.items() if not keep}
+            assert {own + p for p in ("base_plate", "base_arm1", "base_arm2", "yoke_top", "yoke_bottom")} <= inside
+            assert all(n.startswith(own) for n in inside), inside
+            assert kept[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")]
+
+
 def obj_radius(m, g) -> float:
     return float(m.geom_size[g, 0])
 

@@ -29,8 +29,9 @@ calibration squares, the geoms with the fluorescent-orange material of scene.xml
   point and the object (bounding-sphere cone test, then a separating-face test on its
   box) makes the object's keyed pixels under its image footprint cast a ray
   (``mujoco.mj_multiRay``) from the focal point; a pixel whose ray meets another geom
-  first is hidden. The camera's own body is excluded, as the render's near plane
-  (``znear`` x extent = 0.16 m) clips it.
+  first is hidden. The camera's own body, and any geom whose bounding sphere lies
+  within the near-plane distance of the focal point (the eye's own base and yoke),
+  are excluded, as the render's near plane (``znear`` x extent = 0.16 m) clips them.
 * lighting and keying (3.4.3, 5.3.2): each pixel's colour is predicted with the
   fixed-function lighting MuJoCo renders with: ``emission*rgba + headlight ambient *
   rgba + sum_lights (diffuse * rgba * max(0, n.l) + specular * max(0, n.h)^(128 *
@@ -907,6 +908,15 @@ class FastCameras:
                 "round": [(float(m.geom_size[g, 1]), (float(m.geom_size[g, 0]) + rb) * (1.0 + 1e-9) + 1e-9)
                           if int(m.geom_type[g]) in (_CAPSULE, _CYLINDER) else None for g in gid]}
 
+    def _past_near(self, data, O: np.ndarray, gids: np.ndarray) -> np.ndarray:
+        """Per geom: can some of it lie beyond the render's near plane from the focal point O?
+        False for one whose bounding sphere lies within ``_near`` of O (the eye's own base and
+        yoke, 4-10 cm from its focal point): every point of it is nearer than the near plane,
+        which clips it away, so it hides nothing (planes: True)."""
+        rel = np.asarray(data.geom_xpos)[gids] - O
+        reach = np.sqrt(np.einsum("ij,ij->i", rel, rel)) + self._rb_inf[self._occ_pos[gids]]
+        return reach >= self._near
+
     def _clear(self, data, A: np.ndarray, C_w: np.ndarray, gset, key) -> bool:
         """Conservative: True only when no geom of ``gset`` can meet a segment from the
         point A to a point of the object's bounding sphere (centre C_w, radius rb): for
@@ -1047,6 +1057,8 @@ class FastCameras:
         # and a ball wholly behind the thrower costs no lighting at all
         gset = self._occ_pre[k][obj.geom]
         left = self._in_the_way(data, O, C_w, gset, ('cam', k))
+        if left is not None and len(left):
+            left = left[self._past_near(data, O, gset["gid"][left])]
         if left is None or len(left):
             rr, cc = np.nonzero(hit)
             hidden = self._occlusion(data, k, obj, O, R, c, box, t[rr, cc], rr + r0, cc + c0,
