@@ -109,9 +109,24 @@ def camera_pose(
     tilt = _angle(tilt, "tilt")
     pan = _angle(pan, "pan")
     d_cam = finite_vector(mount_offset, 3, "mount_offset")
-    R_feg_cam = gimbal_rotation(tilt, pan) @ R_BODY_CAM
+    R_feg_cam = _feg_cam_rotation(tilt, pan)
     p_feg = rotation_center(camera, half_baseline) + R_feg_cam @ d_cam
     return p_feg, R_feg_cam
+
+
+def _feg_cam_rotation(tilt: float, pan: float) -> np.ndarray:
+    """gimbal_rotation(tilt, pan) @ R_BODY_CAM written out, bit for bit: its columns are
+    the body's x, -z and y axes. The product's zeros are +0.0 (its sums start from +0.0),
+    hence the ``+ 0.0`` on every entry that can be zero (it leaves the others unchanged)."""
+    ct, st = math.cos(tilt), math.sin(tilt)
+    cp, sp = math.cos(pan), math.sin(pan)
+    return np.array(
+        [
+            [cp + 0.0, 0.0, -sp + 0.0],
+            [ct * sp + 0.0, st + 0.0, ct * cp + 0.0],
+            [st * sp + 0.0, -ct + 0.0, st * cp + 0.0],
+        ]
+    )
 
 
 def line_of_sight(
