@@ -371,6 +371,7 @@ class FastCameras:
         self._r0, self._r1, self._c0, self._c1 = rows.start, rows.stop, cols.start, cols.stop
         self._shrink = params.edge_shrink_px / math.sqrt(cm.fx * cm.fy)  # rad
         self._geomid = np.zeros(1, np.int32)
+        self._lights_memo = None  # (state key, _object_lights result) of the last call
         self._init_fast_path()
 
     @property
@@ -1008,6 +1009,55 @@ class FastCameras:
         sel = np.flatnonzero(ok)
         return n[sel].reshape(-1, 3).copy(), d[sel].copy(), sel, np.flatnonzero(~ok)
 
+    def _object_lights(self, data, obj: _Object, C_w: np.ndarray):
+        """Per active light at the object's centre C_w (world frame): positions ``xl``,
+        unit directions ``lv``, factors ``f`` (attenuation x spot, 0 in shadow) and the
+        ``edge`` list of (light, its _in_the_way result) whose shadow edge crosses the
+        object. They depend on the state alone, not on the camera, so the second camera
+        of a field reuses the first one's (read-only arrays), found by the bytes of
+        everything they read: geom and light poses (and flex vertices, for mj_ray)."""
+        key = (obj.geom, C_w.tobytes(), data.geom_xpos.tobytes(), data.geom_xmat.tobytes(), data.light_xpos.tobytes(),
+               data.light_xdir.tobytes(), data.flexvert_xpos.tobytes() if self.model.nflex else b"")
+        memo = self._lights_memo
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        xl = np.array(data.light_xpos)  # a copy: the memo must not follow a later state
+        xd = np.asarray(data.light_xdir)
+        if not self._all_active:
+            xl, xd = xl[self._active_lights], xd[self._active_lights]
+        to_l = xl - C_w
+        dist = np.sqrt(np.einsum("ij,ij->i", to_l, to_l))
+        lv = to_l / dist[:, None]
+        cs = -np.einsum("ij,ij->i", lv, xd)
+        att = self._l_att
+        f = 1.0 / (att[:, 0] + att[:, 1] * dist + att[:, 2] * dist * dist)
+        spot_f = np.where(cs >= self._l_cos, np.maximum(cs, 0.0) ** self._l_exp, 0.0)
+        f = np.where(self._l_spot, f * spot_f, f)
+        if self._l_any_dir:
+            dl = self._l_dir
+            lv[dl] = -xd[dl]
+            f[dl] = 1.0
+        edge = []  # lights whose shadow edge crosses the object
+        for j in self._l_cast:
+            if not f[j] > 0:
+                continue
+            i_l = int(self._active_lights[j])
+            left = None
+            if not self._l_dir[j]:
+                left = self._in_the_way(data, xl[j], C_w, self._shadow_pre[obj.geom], ('light', j))
+                if left is not None and len(left) == 0:
+                    continue  # nothing between the light and the object: lit (state 1)
+            state = self._shadow_state(data, obj, C_w, i_l)
+            if state == 0:
+                f[j] = 0.0
+            elif state < 0:  # one shadow ray per pixel, cast below
+                edge.append((j, left))
+        for a in (xl, lv, f):
+            a.flags.writeable = False
+        out = xl, lv, f, edge
+        self._lights_memo = (key, out)
+        return out
+
     def _sphere_fast(self, data, k: int, obj: _Object, O: np.ndarray, R: np.ndarray, gain: float, C_w: np.ndarray):
         """(box, codes) of a sphere: its keyed colour codes on its bounding box (h x w
         uint8, 0 off the object or where it does not key), None if nothing keys.
@@ -1067,39 +1117,9 @@ class FastCameras:
                 if hidden.all():
                     return None  # nothing of it can key
                 hit[rr[hidden], cc[hidden]] = False
-        # lights at the object's centre (world frame), as _colour
+        # lights at the object's centre (world frame), as _colour; the same for both cameras
         L = self._lights
-        xl = np.asarray(data.light_xpos)
-        xd = np.asarray(data.light_xdir)
-        if not self._all_active:
-            xl, xd = xl[self._active_lights], xd[self._active_lights]
-        to_l = xl - C_w
-        dist = np.sqrt(np.einsum("ij,ij->i", to_l, to_l))
-        lv = to_l / dist[:, None]
-        cs = -np.einsum("ij,ij->i", lv, xd)
-        att = self._l_att
-        f = 1.0 / (att[:, 0] + att[:, 1] * dist + att[:, 2] * dist * dist)
-        spot_f = np.where(cs >= self._l_cos, np.maximum(cs, 0.0) ** self._l_exp, 0.0)
-        f = np.where(self._l_spot, f * spot_f, f)
-        if self._l_any_dir:
-            dl = self._l_dir
-            lv[dl] = -xd[dl]
-            f[dl] = 1.0
-        edge = []  # lights whose shadow edge crosses the object
-        for j in self._l_cast:
-            if not f[j] > 0:
-                continue
-            i_l = int(self._active_lights[j])
-            left = None
-            if not self._l_dir[j]:
-                left = self._in_the_way(data, xl[j], C_w, self._shadow_pre[obj.geom], ('light', j))
-                if left is not None and len(left) == 0:
-                    continue  # nothing between the light and the object: lit (state 1)
-            state = self._shadow_state(data, obj, C_w, i_l)
-            if state == 0:
-                f[j] = 0.0
-            elif state < 0:  # one shadow ray per pixel, cast below
-                edge.append((j, left))
+        xl, lv, f, edge = self._object_lights(data, obj, C_w)
         on = np.flatnonzero(f > 0)
         n_on = len(on)
         f_on = f[on]
