@@ -371,6 +371,8 @@ class FastCameras:
         self._r0, self._r1, self._c0, self._c1 = rows.start, rows.stop, cols.start, cols.stop
         self._shrink = params.edge_shrink_px / math.sqrt(cm.fx * cm.fy)  # rad
         self._geomid = np.zeros(1, np.int32)
+        # the eight corners of a unit box (signs per axis), for box corners = centre + signs * half
+        self._corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         self._lights_memo = None  # (state key, _object_lights result) of the last call
         self._init_fast_path()
 
@@ -401,6 +403,14 @@ class FastCameras:
         (cl, ch), (rl, rh) = lims
         return self._clip_box(rl, rh, cl, ch)
 
+    def _pixel_rays(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Ray directions (u, v, 1) through the centres of pixels (rows, cols), cam frame (n x 3)."""
+        d = np.empty((len(cols), 3))
+        d[:, 0] = self._u[cols]
+        d[:, 1] = self._v[rows]
+        d[:, 2] = 1.0
+        return d
+
     def _clip_box(self, rl: float, rh: float, cl: float, ch: float) -> tuple[int, int, int, int] | None:
         r0 = max(self._r0, math.ceil(rl))
         r1 = min(self._r1, math.floor(rh) + 1)
@@ -412,16 +422,20 @@ class FastCameras:
 
     def _bbox_points(self, pts_cam: np.ndarray) -> tuple[int, int, int, int] | None:
         """Window bbox of the projections of points (cam frame); whole window if any is
-        not in front of the near plane but some are."""
-        z = pts_cam[:, 2]
-        if np.all(z <= self._near):
+        not in front of the near plane but some are. In scalar arithmetic (a box's eight
+        corners: cheaper than whole-array calls, the same operations in the same order)."""
+        pts = pts_cam.tolist()
+        near = self._near
+        n_behind = sum(p[2] <= near for p in pts)
+        if n_behind == len(pts):
             return None
-        if np.any(z <= self._near):
+        if n_behind:
             return self._r0, self._r1, self._c0, self._c1
         cm = self.camera_model
-        col = cm.cx + cm.fx * pts_cam[:, 0] / z
-        row = cm.cy + cm.fy * pts_cam[:, 1] / z
-        return self._clip_box(row.min(), row.max(), col.min(), col.max())
+        fx, fy, cx, cy = cm.fx, cm.fy, cm.cx, cm.cy
+        col = [cx + fx * x / z for x, _, z in pts]
+        row = [cy + fy * y / z for _, y, z in pts]
+        return self._clip_box(min(row), max(row), min(col), max(col))
 
     def _footprint(self, data, obj: _Object, O, R):
         """Pixels of the object inside the window: bbox, hit mask, ray parameter t and the
@@ -460,7 +474,7 @@ class FastCameras:
             return None
         h = np.array(self.model.geom_size[g], float)
         Rb = R.T @ np.array(data.geom_xmat[g]).reshape(3, 3)  # box axes in the cam frame
-        corners = c + (np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h) @ Rb.T
+        corners = c + (self._corners * h) @ Rb.T
         box = self._bbox_points(corners)
         if box is None:
             return None
@@ -665,7 +679,7 @@ class FastCameras:
         test (``_in_the_way`` from the focal point); None: found here (step 1)."""
         m = self.model
         rho_t = float(m.geom_rbound[obj.geom])
-        dC = float(np.linalg.norm(c))
+        dC = math.sqrt(float(c.dot(c)))  # = np.linalg.norm(c), without its dispatch
         if dC <= rho_t:
             return None
         C_w = O + R @ c
@@ -714,7 +728,6 @@ class FastCameras:
             return None
         # image region that each candidate can cover (None: all of the object's box)
         r0, r1, c0, c1 = box
-        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         cj = np.flatnonzero(cand)
         regions = []
         for j in cj:
@@ -733,7 +746,7 @@ class FastCameras:
             if inside[j] or not np.isfinite(rb[j]) or half[j].max() > 1e3:
                 regions.append((j, None))
                 continue
-            pts = centre[j] + (signs * half[j]) @ xmat[j].T
+            pts = centre[j] + (self._corners * half[j]) @ xmat[j].T
             b = self._bbox_points((pts - O) @ R)
             if b is None:
                 continue
@@ -763,7 +776,7 @@ class FastCameras:
                     sel = np.flatnonzero((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1) & ~hidden)
                     if len(sel) == 0:
                         continue
-                d_cam = np.stack([self._u[pix_c[sel]], self._v[pix_r[sel]], np.ones(len(sel))], axis=1)
+                d_cam = self._pixel_rays(pix_r[sel], pix_c[sel])
                 g = int(gid[j])
                 x = geom_rays.ray_geom(m.geom_type[g], m.geom_size[g], data.geom_xpos[g], data.geom_xmat[g],
                                        O, d_cam @ R.T)
@@ -783,7 +796,7 @@ class FastCameras:
         if not need.any():
             return None
         sel = np.flatnonzero(need)
-        d_cam = np.stack([self._u[pix_c[sel]], self._v[pix_r[sel]], np.ones(len(sel))], axis=1)
+        d_cam = self._pixel_rays(pix_r[sel], pix_c[sel])
         vec = np.ascontiguousarray((d_cam @ R.T).reshape(-1))
         nray = len(sel)
         hit_id = np.empty(nray, np.int32)
