@@ -88,10 +88,13 @@ whole scene (``closed_form_rays``; the same hidden and shadowed pixels, tested a
 ``mj_multiRay``). Occlusion is decided on the whole footprint before any lighting, so
 hidden pixels cost no lighting or shadow rays, and a candidate holding a sphere that
 covers the object's whole view cone in front of it (the ball behind the thrower's torso,
-about a third of the fields of a toss) hides it with no rays at all. Objects
+about a third of the fields of a toss) hides it with no rays at all. The lights at the
+object's centre (factors, shadow states, the geoms between a light and the object) do not
+depend on the camera: the second camera of a field reuses the first one's. Objects
 outside the window's view pyramid are dropped before any per-pixel work, and a keyed set
 that is one 8-connected run per row (the ball, whole or cut by a lighting edge) is
-measured in closed form (``_single_blob``); anything else goes through ``find_blobs``.
+measured in closed form (``_single_blob``); anything else goes through the board's own
+analysis (``VisionBoard.analyse``'s ``_analyse_mask``: blobs, pixels and edges in one pass).
 Boxes (the calibration squares) and ``exact_lighting=True`` take the per-pixel path
 (``_footprint``, ``_colour``). Both paths give the same packets up to floating-point
 rounding (tests/test_fast_camera.py compares them with the original implementation).
@@ -112,10 +115,10 @@ from activecatch.vision.board import (
     BoardClock,
     BoardParams,
     FrameContent,
+    _analyse_mask,
+    _as_mask,
     blob_from_moments,
-    boundary_length,
     compute_time,
-    find_blobs,
 )
 from activecatch.vision.colour import ColourTable
 from activecatch.vision.packet import BlobPacket
@@ -295,7 +298,8 @@ class FastCameras:
     Ports: in the MuJoCo state (``data``, after ``mj_forward``/``mj_step``); out one
     ``FrameContent`` per camera (``analyse``) or the keyed-colour code image the
     board would build from a render (``codes``). Results depend on the state alone (the
-    only caches are model constants and the world-welded geoms' faces per light/camera).
+    only caches are model constants, the world-welded geoms' faces per light/camera, and
+    the last lights-at-the-object result, keyed on the bytes of the state it read).
     """
 
     def __init__(
@@ -1359,13 +1363,10 @@ class FastCameras:
                 pixels += n_px
                 edges += n_edges
                 continue
-            n_px = int(np.count_nonzero(mask))
-            if n_px == 0:
-                blobs[name] = ()
-                continue
-            blobs[name] = find_blobs(mask, p.max_blobs, p.min_blob_pixels, origin=(r0, c0))
+            # the board's own analysis (VisionBoard.analyse): blobs, pixels, edges in one pass
+            blobs[name], n_px, n_edges = _analyse_mask(_as_mask(mask), p.max_blobs, p.min_blob_pixels, r0, c0)
             pixels += n_px
-            edges += boundary_length(mask)
+            edges += n_edges
         return FrameContent(blobs=blobs, pixels=pixels, edges=edges)
 
 
