@@ -703,7 +703,7 @@ class FastCameras:
             cand &= gid != obj.geom
             if not cand.any():
                 return None
-            sub = np.flatnonzero(cand)
+            sub = cand.nonzero()[0]
             idx, gid = idx[sub], gid[sub]
             xpos, dg, rb = xpos[sub], dg[sub], rb[sub]
         else:
@@ -732,7 +732,9 @@ class FastCameras:
             return None
         # image region that each candidate can cover (None: all of the object's box)
         r0, r1, c0, c1 = box
-        cj = np.flatnonzero(cand)
+        cj = cand.nonzero()[0]
+        # per geom: may cover all of the object's box (around the focal point, a plane, huge)
+        whole = (inside | ~np.isfinite(rb) | (half.max(axis=1) > 1e3)).tolist()
         regions = []
         for j in cj:
             g = int(gid[j])
@@ -747,7 +749,7 @@ class FastCameras:
                 z_u = abs(float(X[2] * u[0] + X[5] * u[1] + X[8] * u[2]))
                 if float((data.geom_xpos[g] - O) @ u) - h_g * z_u - r_g >= (dC + rho_t) * (1.0 + 1e-9) + 1e-9:
                     continue
-            if inside[j] or not np.isfinite(rb[j]) or half[j].max() > 1e3:
+            if whole[j]:
                 regions.append((j, None))
                 continue
             pts = centre[j] + (self._corners * half[j]) @ xmat[j].T
@@ -774,10 +776,10 @@ class FastCameras:
             for j, reg in regions:
                 # only pixels no earlier candidate has hidden (the answer is an "or")
                 if reg is None:
-                    sel = np.flatnonzero(~hidden) if n_hidden else np.arange(len(pix_r))
+                    sel = (~hidden).nonzero()[0] if n_hidden else np.arange(len(pix_r))
                 else:
                     rr0, rr1, cc0, cc1 = reg
-                    sel = np.flatnonzero((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1) & ~hidden)
+                    sel = ((pix_r >= rr0) & (pix_r < rr1) & (pix_c >= cc0) & (pix_c < cc1) & ~hidden).nonzero()[0]
                     if len(sel) == 0:
                         continue
                 d_cam = self._pixel_rays(pix_r[sel], pix_c[sel])
@@ -973,12 +975,12 @@ class FastCameras:
         xpos_all = np.asarray(data.geom_xpos)
         rel = xpos_all[gid] - A
         s_raw = rel @ e
-        s = np.clip(s_raw, 0.0, dC)
+        s = np.minimum(np.maximum(s_raw, 0.0), dC)  # np.clip's values (the sign of a zero aside: squared below)
         off = rel - s[:, None] * e
         # bounding spheres away from the segment A -> C_w (every segment from A to the
         # object stays within rb of it), or wholly beyond the object as seen from A
-        near = np.flatnonzero((np.einsum("ij,ij->i", off, off) <= gset["reach2"][rest])
-                              & (s_raw - gset["rbg"][rest] <= dC + rb))
+        near = ((np.einsum("ij,ij->i", off, off) <= gset["reach2"][rest])
+                & (s_raw - gset["rbg"][rest] <= dC + rb)).nonzero()[0]
         if len(near) == 0:
             return near
         if give_up is not None and len(near) > give_up:
@@ -1137,7 +1139,7 @@ class FastCameras:
         # lights at the object's centre (world frame), as _colour; the same for both cameras
         L = self._lights
         xl, lv, f, edge = self._object_lights(data, obj, C_w)
-        on = np.flatnonzero(f > 0)
+        on = (f > 0).nonzero()[0]
         n_on = len(on)
         f_on = f[on]
         rgba = obj.rgba
@@ -1168,7 +1170,7 @@ class FastCameras:
         for j, left in edge:
             row = X[int(np.searchsorted(on, j))]
             # pixels facing away from the light are dark with or without its shadow
-            need = np.flatnonzero(hit.ravel() & (row > 0.0))
+            need = (hit.ravel() & (row > 0.0)).nonzero()[0]
             if len(need):
                 P_w = O + P4[:3].reshape(3, hw)[:, need].T @ R.T
                 row[need[~self._lit_pixels(data, obj, xl[j], P_w, ('light', j), left)]] = 0.0
@@ -1238,7 +1240,7 @@ class FastCameras:
         whole or cut by a lighting edge), in closed form from the runs; None when the
         mask is not of that form (then the board's general analysis applies)."""
         rows_on = mb.any(axis=1)
-        ri = np.flatnonzero(rows_on)
+        ri = rows_on.nonzero()[0]
         nr = len(ri)
         if nr == 0 or int(ri[-1]) - int(ri[0]) + 1 != nr:
             return None

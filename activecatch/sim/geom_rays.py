@@ -59,7 +59,7 @@ def _sphere(pos, dist_sqr: float, pnt, vec, a=None):
     det = b * b
     det -= a * c
     out = np.full(len(b), -1.0)
-    idx = np.flatnonzero(det >= _MINVAL)
+    idx = (det >= _MINVAL).nonzero()[0]
     if len(idx) == 0:
         return out
     bo, ao = b[idx], a[idx]
@@ -128,7 +128,7 @@ def ray_geom(kind: int, size, pos, mat, pnt, vec, a=None) -> np.ndarray:
         out = np.full(n, -1.0)
         if not near.any():
             return out
-        sel = np.flatnonzero(near)
+        sel = near.nonzero()[0]
         v = vec[sel]
         lpnt, lv = _map(pos, mat, pnt, v)
         x = np.full(len(sel), -1.0)
@@ -193,7 +193,7 @@ def _capsule(size, pos, mat, pnt, vec):
     n = len(aa)
     out = np.full(n, -1.0)
     af = aa + lz * lz
-    idx = np.flatnonzero((det >= _MINVAL) | (aa <= 1e-12 * af))
+    idx = ((det >= _MINVAL) | (aa <= 1e-12 * af)).nonzero()[0]
     if len(idx) == 0:
         return out
     if len(idx) < n:
