@@ -94,7 +94,7 @@ depend on the camera: the second camera of a field reuses the first one's. Objec
 outside the window's view pyramid are dropped before any per-pixel work, and a keyed set
 that is one 8-connected run per row (the ball, whole or cut by a lighting edge) is
 measured in closed form (``_single_blob``); anything else goes through the board's own
-analysis (``VisionBoard.analyse``'s ``_analyse_mask``: blobs, pixels and edges in one pass).
+analysis (``vision.board.analyse_mask``: blobs, pixels and edges in one pass).
 Boxes (the calibration squares) and ``exact_lighting=True`` take the per-pixel path
 (``_footprint``, ``_colour``). Both paths give the same packets up to floating-point
 rounding (tests/test_fast_camera.py compares them with the original implementation).
@@ -115,8 +115,7 @@ from activecatch.vision.board import (
     BoardClock,
     BoardParams,
     FrameContent,
-    _analyse_mask,
-    _as_mask,
+    analyse_mask,
     blob_from_moments,
     compute_time,
 )
@@ -700,7 +699,7 @@ class FastCameras:
                 cos_ang = (to_g @ u) / dg
                 reach = math.asin(min(1.0, rho_t / dC)) + np.arcsin(np.minimum(rb / dg, 1.0))
                 cand = (dg <= rb) | ((cos_ang >= np.cos(np.minimum(reach, math.pi))) & (dg - rb < dC + rho_t))
-            cand &= gid != obj.geom
+            cand &= (gid != obj.geom) & self._past_near(data, O, gid)
             if not cand.any():
                 return None
             sub = cand.nonzero()[0]
@@ -1366,7 +1365,7 @@ class FastCameras:
                 edges += n_edges
                 continue
             # the board's own analysis (VisionBoard.analyse): blobs, pixels, edges in one pass
-            blobs[name], n_px, n_edges = _analyse_mask(_as_mask(mask), p.max_blobs, p.min_blob_pixels, r0, c0)
+            blobs[name], n_px, n_edges = analyse_mask(mask, p.max_blobs, p.min_blob_pixels, (r0, c0))
             pixels += n_px
             edges += n_edges
         return FrameContent(blobs=blobs, pixels=pixels, edges=edges)

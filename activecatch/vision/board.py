@@ -301,6 +301,19 @@ def _analyse_mask(
     return tuple(blobs), pixels, edges
 
 
+def analyse_mask(
+    mask: np.ndarray,
+    max_blobs: int = MAX_BLOBS,
+    min_pixels: int = 1,
+    origin: tuple[int, int] = (0, 0),
+) -> tuple[tuple[Blob, ...], int, int]:
+    """One colour's binary image as the board analyses it (2.3, 5.3.2), in one pass:
+    its blobs (``find_blobs``), its set pixels and its boundary length (``boundary_length``)."""
+    if int(max_blobs) != max_blobs or not 1 <= max_blobs <= MAX_BLOBS:
+        raise ValueError(f"max_blobs must be in [1, {MAX_BLOBS}], got {max_blobs!r}")
+    return _analyse_mask(_as_mask(mask), int(max_blobs), int(min_pixels), *origin)
+
+
 def find_blobs(
     mask: np.ndarray,
     max_blobs: int = MAX_BLOBS,
@@ -312,10 +325,7 @@ def find_blobs(
     mask: 2-D, nonzero = set. origin: (row, col) of mask[0, 0] in the image.
     Ties in size keep raster order of the blobs' first pixels.
     """
-    if int(max_blobs) != max_blobs or not 1 <= max_blobs <= MAX_BLOBS:
-        raise ValueError(f"max_blobs must be in [1, {MAX_BLOBS}], got {max_blobs!r}")
-    blobs, _, _ = _analyse_mask(_as_mask(mask), int(max_blobs), int(min_pixels), *origin)
-    return blobs
+    return analyse_mask(mask, max_blobs, min_pixels, origin)[0]
 
 
 @dataclass(frozen=True)
