@@ -1,11 +1,22 @@
-"""Test-wide settings: headless rendering before anything imports MuJoCo."""
+"""Test-wide settings: headless rendering before anything imports MuJoCo; fixtures shared by modules."""
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
 
 # Property tests draw their examples deterministically, so a run is reproducible.
 from hypothesis import settings  # noqa: E402
 
 settings.register_profile("activecatch", derandomize=True, deadline=None)
 settings.load_profile("activecatch")
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray instance of 2 CPUs for one module's Ray tests (run_tosses uses the one it finds)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()

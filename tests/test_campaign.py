@@ -132,15 +132,6 @@ def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):
     assert [json.loads(x)["index"] for x in path.read_text().splitlines()] == [0, 1]
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """A local Ray instance of 2 CPUs for this module's Ray tests (run_tosses uses the one it finds)."""
-    ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
-    ray.shutdown()
-
-
 def test_the_ray_backend_gives_the_processes_lines(two_campaigns, local_ray, tmp_path):
     (out1, s1), _ = two_campaigns
     s = run_campaign(4, 5, "thesis", 2, tmp_path, progress=False, backend="ray")

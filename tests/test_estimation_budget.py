@@ -35,18 +35,34 @@ def test_oracle_and_true_positions_are_refused_together():
         simulate_catch(1, "improved", record=False, oracle=True, true_positions=True)
 
 
-def test_the_budget_runs_the_three_ways_and_writes_its_summary(tmp_path):
-    s = eb.run(tmp_path, seed=3, tosses=2, workers=1, progress=False)
-    assert s["tosses"] == 2 and set(s["modes"]) == set(eb.MODES)
+@pytest.fixture(scope="module")
+def budget_run(tmp_path_factory):
+    """Two seeded tosses three ways on local processes: (out folder, summary)."""
+    out = tmp_path_factory.mktemp("budget")
+    return out, eb.run(out, seed=3, tosses=2, workers=1, progress=False)
+
+
+def test_the_budget_runs_the_three_ways_and_writes_its_summary(budget_run, tmp_path):
+    out, s = budget_run
+    assert s["tosses"] == 2 and set(s["modes"]) == set(eb.MODES) and s["backend"] == "processes"
     for mode in eb.MODES:
-        lines = (tmp_path / mode / "results.jsonl").read_text().splitlines()
+        lines = (out / mode / "results.jsonl").read_text().splitlines()
         assert len(lines) == 2 and all(json.loads(x)["budget_mode"] == mode for x in lines)
     r = s["success_rate"]
     assert s["fit_share"] == pytest.approx(r["oracle"] - r["true_positions"])
     assert s["measurement_share"] == pytest.approx(r["true_positions"] - r["eyes"])
-    assert json.loads((tmp_path / "summary.json").read_text())["experiment"] == "estimation-budget"
-    assert (tmp_path / "estimation_budget.png").stat().st_size > 0
+    assert json.loads((out / "summary.json").read_text())["experiment"] == "estimation-budget"
+    assert (out / "estimation_budget.png").stat().st_size > 0
     with pytest.raises(ValueError):
         eb.run(tmp_path, tosses=0)
     with pytest.raises(ValueError):
         eb.run(tmp_path, policy="juggle")
+
+
+def test_the_ray_backend_gives_the_processes_lines(budget_run, local_ray, tmp_path):
+    out, s1 = budget_run
+    s = eb.run(tmp_path, seed=3, tosses=2, workers=2, progress=False, backend="ray")
+    for mode in eb.MODES:  # the partial(budget_worker, mode=...) went to Ray tasks and back
+        assert (tmp_path / mode / "results.jsonl").read_text() == (out / mode / "results.jsonl").read_text(), mode
+    assert s["modes"] == s1["modes"] and s["backend"] == "ray"
+    assert local_ray.is_initialized()  # the three runs joined the instance they found and left it running

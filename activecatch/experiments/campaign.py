@@ -16,7 +16,8 @@ as Ray tasks, at most W at a time, on a local Ray instance of W CPUs or on the
 Ray cluster at ``ray_address`` (every node with this package installed, e.g. the
 same clone set up by ``activecatch.sh``): a campaign of many thousands of tosses
 over several machines. A toss's result is a function of its seed alone, so both
-give the same lines.
+give the same lines. An experiment of several runs (estimation-budget,
+hand-tolerance, snatch-vs-catch) holds one ``backend_session`` around them all.
 
 Files: ``results.jsonl`` gets one line per toss as soon as it finishes (a
 crash loses nothing) and is rewritten in index order at the end;
@@ -158,6 +159,21 @@ def _ray_results(ray, fn: Callable[[int, str], dict], seeds: list[int], policy: 
             yield ray.get(ref)
 
 
+def backend_session(backend: str, workers: int, ray_address: str | None = None):
+    """A context for one or more ``run_tosses`` calls on ``backend``: nothing for
+    ``processes``; for ``ray``, ``_ray_session`` (the Ray module), which the calls inside
+    join instead of each starting and stopping an instance of their own. An experiment
+    of several runs enters it before writing anything, so that a bad backend
+    (``ValueError``) or a cluster not found (``BackendError``) loses nothing."""
+    if workers <= 0:
+        raise ValueError(f"workers must be positive, got {workers}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if ray_address is not None and backend != "ray":
+        raise ValueError("ray_address is for the ray backend")
+    return _ray_session(workers, ray_address) if backend == "ray" else nullcontext()
+
+
 def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
                progress: bool = True, desc: str | None = None, backend: str = "processes",
                ray_address: str | None = None) -> list[dict]:
@@ -165,17 +181,11 @@ def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Ca
     context; one worker runs in this process), or with ``backend="ray"`` as Ray tasks,
     ``workers`` at a time (``_ray_results``, on the cluster at ``ray_address``). Each
     result line goes to ``results_path`` (JSON lines) as it arrives; at the end the file
-    is rewritten in index order. Returns the results in index order."""
-    if workers <= 0:
-        raise ValueError(f"workers must be positive, got {workers}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if ray_address is not None and backend != "ray":
-        raise ValueError("ray_address is for the ray backend")
+    is rewritten in index order. Returns the results in index order. ``fn`` must pickle
+    (a module-level function, or a ``functools.partial`` of one) for both backends."""
     results_path = Path(results_path)
-    results_path.parent.mkdir(parents=True, exist_ok=True)
-    session = _ray_session(workers, ray_address) if backend == "ray" else nullcontext()
-    with session as ray:  # joined before anything is written: a cluster not found loses nothing
+    with backend_session(backend, workers, ray_address) as ray:  # joined before anything is written
+        results_path.parent.mkdir(parents=True, exist_ok=True)
         return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray)
 
 
@@ -255,15 +265,14 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         raise ValueError(f"workers must be positive, got {workers}")
     if seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     seeds = [toss_seed(seed, i) for i in range(tosses)]
-    t0 = time.perf_counter()  # speed report only
-    results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress, backend=backend,
-                         ray_address=ray_address)
-    wall = time.perf_counter() - t0
+    with backend_session(backend, workers, ray_address):  # joined before anything is written
+        out.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()  # speed report only
+        results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress, backend=backend,
+                             ray_address=ray_address)
+        wall = time.perf_counter() - t0
     summary = summarise_results(results)
     summary.update(
         wall_seconds=wall,

@@ -19,7 +19,8 @@ The differences between the three rates are the budget: ``oracle - true_position
 the fit's own share (its model, how much of the flight it has seen when the path is
 held), ``true_positions - eyes`` the measurements' share (blob centroids, calibration,
 joint errors). Writes ``{mode}/results.jsonl``, ``summary.json`` and
-``estimation_budget.png``.
+``estimation_budget.png``. The tosses run on local processes or, with
+``backend="ray"``, as Ray tasks (``campaign.run_tosses``); both give the same lines.
 """
 
 from __future__ import annotations
@@ -31,13 +32,13 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import run_tosses, summarise_results, toss_seed
+from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
 
 MODES = ("oracle", "true_positions", "eyes")
 
 
 def budget_worker(seed: int, policy: str, mode: str) -> dict:
-    """One toss in one of ``MODES`` (module level: the campaign's "spawn" processes pickle it)."""
+    """One toss in one of ``MODES`` (module level: the "spawn" processes and Ray pickle it by name)."""
     from activecatch.experiments.catch import simulate_catch, summarise
 
     rec = simulate_catch(seed, policy, record=False, oracle=mode == "oracle", true_positions=mode == "true_positions")
@@ -62,8 +63,9 @@ def _figure(summary: dict, out: Path) -> Path:
 
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "improved",
-        progress: bool = True) -> dict:
-    """The three budgets on the same ``tosses`` seeded tosses (module docstring)."""
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+    """The three budgets on the same ``tosses`` seeded tosses (module docstring), on
+    ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster)."""
     from activecatch.behaviours.catching import policy as get_policy
 
     get_policy(policy)  # an unknown policy fails before any work
@@ -71,19 +73,23 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         raise ValueError(f"tosses must be positive, got {tosses}")
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     seeds = [toss_seed(seed, i) for i in range(int(tosses))]
     modes = {}
-    for mode in MODES:
-        results = run_tosses(seeds, policy, workers, out / mode / "results.jsonl", fn=partial(budget_worker, mode=mode),
-                             progress=progress, desc=mode)
-        modes[mode] = summarise_results(results)
+    # one Ray session for the three runs, joined before anything is written
+    with backend_session(backend, workers, ray_address):
+        out.mkdir(parents=True, exist_ok=True)
+        for mode in MODES:
+            results = run_tosses(seeds, policy, workers, out / mode / "results.jsonl",
+                                 fn=partial(budget_worker, mode=mode), progress=progress, desc=mode,
+                                 backend=backend, ray_address=ray_address)
+            modes[mode] = summarise_results(results)
     rate = {m: modes[m]["success_rate"] for m in MODES}
     summary = {
         "experiment": "estimation-budget",
         "policy": policy,
         "seed": int(seed),
         "tosses": int(tosses),
+        "backend": backend,
         "success_rate": rate,
         "fit_share": rate["oracle"] - rate["true_positions"],
         "measurement_share": rate["true_positions"] - rate["eyes"],

@@ -20,6 +20,9 @@ as the zero-offset baseline. The tolerance of one axis (or of the timing) is
 the largest offset, on both sides, out to which the success rate stays at or
 above half the baseline's. The result says how forgiving the twin's hand and
 arm are; the thesis's figure is a best case of the real hand.
+
+The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
+(``campaign.run_tosses``); both give the same lines.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import run_tosses, toss_seed
+from activecatch.experiments.campaign import backend_session, run_tosses, toss_seed
 
 POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
 TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
@@ -62,7 +65,8 @@ def _policy_for(setting: str, base_policy: str):
 
 
 def tolerance_worker(seed: int, spec: str) -> dict:
-    """One oracle catch of ``spec`` = '<base policy>|<setting>'."""
+    """One oracle catch of ``spec`` = '<base policy>|<setting>' (module level, with the setting
+    in a string: the "spawn" processes and Ray pickle it by name)."""
     from activecatch.experiments.catch import simulate_catch
 
     base_policy, setting = spec.split("|")
@@ -88,23 +92,28 @@ def tolerance_from_rates(rates: dict[float, float], base_rate: float) -> float:
 
 
 def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", workers: int = 2,
-        progress: bool = True) -> dict:
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+    """Every setting on the same ``tosses`` seeded oracle tosses (module docstring), on
+    ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
+    ``results/{setting}.jsonl``, ``summary.json`` and ``hand_tolerance.png``."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     seeds = [toss_seed(seed, i) for i in range(tosses)]
     settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
         + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
     rates: dict[str, float] = {}
-    for s in settings:
-        res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
-                         progress=progress, desc=s)
-        rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
+    # one Ray session for the 25 runs, joined before anything is written
+    with backend_session(backend, workers, ray_address):
+        out.mkdir(parents=True, exist_ok=True)
+        for s in settings:
+            res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
+                             progress=progress, desc=s, backend=backend, ray_address=ray_address)
+            rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
     base = rates["base"]
     tol_mm = {a: tolerance_from_rates({v: rates[setting_name(a, v)] for v in POSITION_OFFSETS_MM}, base)
               for a in AXES}
     tol_ms = tolerance_from_rates({v: rates[setting_name("dt", v)] for v in TIME_OFFSETS_MS}, base)
     summary = {
-        "policy": policy, "tosses": tosses, "seed": seed, "oracle": True,
+        "policy": policy, "tosses": tosses, "seed": seed, "oracle": True, "backend": backend,
         "base_success_rate": base, "success_rate": rates,
         "position_tolerance_mm": tol_mm, "timing_tolerance_ms": tol_ms,
         "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},

@@ -16,6 +16,9 @@ grasp centre) at the frozen catch time t_c shifted by dt in {-10, -5, 0, 5,
 waiting hand the distance grows at the ball's full speed; with matched
 velocities only at the relative speed. After t_c the ball may already touch
 the hand, so positive offsets read the contact-perturbed ball.
+
+The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
+(``campaign.run_tosses``); both give the same lines.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import run_tosses, summarise_results, toss_seed
+from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
 
 POLICIES = ("snatch", "thesis")
 OFFSETS_MS = (-10, -5, 0, 5, 10)
@@ -54,7 +57,8 @@ def timing_sensitivity(truth: dict, t_catch: float | None, offsets_ms=OFFSETS_MS
 
 
 def compare_worker(seed: int, policy: str) -> dict:
-    """One recorded toss: ``summarise`` plus the timing sensitivity."""
+    """One recorded toss: ``summarise`` plus the timing sensitivity (module level: the
+    "spawn" processes and Ray pickle it by name)."""
     from activecatch.experiments.catch import simulate_catch, summarise
 
     rec = simulate_catch(seed, policy, record=True)
@@ -108,20 +112,26 @@ def _figure(by_policy: dict[str, list[dict]], out: Path) -> Path:
     return path
 
 
-def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bool = True) -> dict:
-    """Both policies on the same ``tosses`` seeded tosses; writes
+def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bool = True,
+        backend: str = "processes", ray_address: str | None = None) -> dict:
+    """Both policies on the same ``tosses`` seeded tosses, on ``backend``
+    (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
     ``{snatch,thesis}/results.jsonl``, ``summary.json`` and ``snatch_vs_catch.png``."""
     if int(tosses) <= 0:
         raise ValueError(f"tosses must be positive, got {tosses}")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     seeds = [toss_seed(seed, i) for i in range(int(tosses))]
-    by_policy = {pol: run_tosses(seeds, pol, workers, out / pol / "results.jsonl", fn=compare_worker,
-                                 progress=progress, desc=pol) for pol in POLICIES}
+    # one Ray session for both policies, joined before anything is written
+    with backend_session(backend, workers, ray_address):
+        out.mkdir(parents=True, exist_ok=True)
+        by_policy = {pol: run_tosses(seeds, pol, workers, out / pol / "results.jsonl", fn=compare_worker,
+                                     progress=progress, desc=pol, backend=backend, ray_address=ray_address)
+                     for pol in POLICIES}
     summary = {
         "experiment": "snatch-vs-catch",
         "seed": int(seed),
         "tosses": int(tosses),
+        "backend": backend,
         "tolerance_m": TOLERANCE,
         "offsets_ms": list(OFFSETS_MS),
         **{f"{pol}_success_rate": summarise_results(by_policy[pol])["success_rate"] for pol in POLICIES},
