@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -51,6 +52,39 @@ def _positive_int(text: str) -> int:
 POLICY_CHOICES = ("thesis", "improved", "snatch")
 
 
+def _add_backend_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--backend`` and ``--ray-address`` on a sub-command whose ``what`` runs through
+    ``campaign.run_tosses``; ``_backend_options`` checks them."""
+    from activecatch.experiments.campaign import BACKENDS
+
+    parser.add_argument("--backend", choices=BACKENDS, default=None,
+                        help=f"run {what} on local processes (the default), or as Ray tasks "
+                             "(a local Ray instance, or the cluster at --ray-address)")
+    parser.add_argument("--ray-address", default=None,
+                        help="Ray cluster to run on ('auto': the one 'ray start' began here; host:port); "
+                             "needs --backend ray")
+
+
+def _backend_options(args: argparse.Namespace) -> dict:
+    """The ``backend`` and ``ray_address`` keywords of a run from ``_add_backend_options``'s
+    options; ``CliError`` for ``--ray-address`` without ``--backend ray``."""
+    if args.ray_address is not None and args.backend != "ray":
+        raise CliError(f"activecatch {args.command}: --ray-address needs --backend ray")
+    return {"backend": args.backend or "processes", "ray_address": args.ray_address}
+
+
+@contextmanager
+def _backend_errors(args: argparse.Namespace):
+    """A backend that cannot run here (Ray not installed, no cluster at the address) as a
+    ``CliError``: the runs join it before writing anything, so there is nothing to clean up."""
+    from activecatch.experiments.campaign import BackendError
+
+    try:
+        yield
+    except BackendError as err:
+        raise CliError(f"activecatch {args.command}: {err}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="activecatch", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
@@ -73,11 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=_positive_int, default=1,
                       help="worker processes, or tosses in flight on Ray (positive integer)")
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
-    camp.add_argument("--backend", choices=("processes", "ray"), default="processes",
-                      help="local processes, or Ray tasks (a local Ray instance, or the cluster at --ray-address)")
-    camp.add_argument("--ray-address", default=None,
-                      help="Ray cluster to run on ('auto': the one 'ray start' began here; host:port); "
-                           "needs --backend ray")
+    _add_backend_options(camp, "the tosses")
 
     game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
     game.add_argument("--rounds", type=_positive_int, default=10, help="number of rounds (positive integer)")
@@ -97,18 +127,24 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--objects", type=_positive_int, default=None,
                      help="number of floor objects (grasp-sort only)")
     exp.add_argument("--tosses", type=_positive_int, default=None,
-                     help="number of seeded tosses (snatch-vs-catch, estimation-budget)")
+                     help="number of seeded tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
+    _add_backend_options(exp, "the tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        return _main(argv)
     except CliError as err:
         print(str(err), file=sys.stderr)
         return 2
+
+
+def _main(argv: list[str] | None) -> int:
+    """``main`` but for the one-line error: a user error raises ``CliError``."""
+    args = build_parser().parse_args(argv)
     if args.command == "toss":
         from activecatch.experiments import toss
 
@@ -123,17 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "game":
         return _game(args)
     if args.command == "campaign":
-        from activecatch.experiments.campaign import BackendError, run_campaign
+        from activecatch.experiments.campaign import run_campaign
 
-        if args.ray_address is not None and args.backend != "ray":
-            print("activecatch campaign: --ray-address needs --backend ray", file=sys.stderr)
-            return 2
-        try:
-            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
-                                   backend=args.backend, ray_address=args.ray_address)
-        except BackendError as err:
-            print(f"activecatch campaign: {err}", file=sys.stderr)
-            return 2
+        backend = _backend_options(args)
+        with _backend_errors(args):
+            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out, **backend)
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "longest_catch_run",
             "sim_per_wall")}, indent=2))
@@ -144,9 +174,18 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         return 0
     if args.command == "experiment":
+        import inspect
+
         from activecatch.experiments import EXPERIMENTS, load
 
         options = {}
+        takes = inspect.signature(load(args.name).run).parameters
+        backend = _backend_options(args)
+        if args.backend is not None:
+            if "backend" not in takes:
+                print(f"activecatch experiment: {args.name} has no --backend option", file=sys.stderr)
+                return 2
+            options.update(backend)
         if args.objects is not None:
             if args.name != "grasp-sort":
                 print(f"activecatch experiment: {args.name} has no --objects option", file=sys.stderr)
@@ -156,9 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             options["objects"] = args.objects
         if args.tosses is not None:
-            import inspect
-
-            if "tosses" not in inspect.signature(load(args.name).run).parameters:
+            if "tosses" not in takes:
                 print(f"activecatch experiment: {args.name} has no --tosses option", file=sys.stderr)
                 return 2
             options["tosses"] = args.tosses
@@ -167,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"activecatch experiment: {args.name} has no --rendered option", file=sys.stderr)
                 return 2
             options["rendered"] = True
-        summary = load(args.name).run(args.out, seed=args.seed, **options)
+        with _backend_errors(args):
+            summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))
         print(f"wrote {args.out}/summary.json and figures")
         return 0

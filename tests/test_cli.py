@@ -36,6 +36,8 @@ def run_cli(*args):
     ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--rendered"],
     ["experiment", "estimation-budget", "--out", "/tmp/x", "--tosses", "0"],
     ["experiment", "delay", "--out", "/tmp/x", "--tosses", "3"],
+    ["experiment", "delay", "--out", "/tmp/x", "--backend", "ray"],
+    ["experiment", "hand-tolerance", "--out", "/tmp/x", "--backend", "mpi"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -76,16 +78,24 @@ def test_catch_replays_a_campaign_toss(tmp_path, capsys):
     assert '"caught"' in capsys.readouterr().out
 
 
-def test_campaign_backend_errors_are_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("command", [
+    ["campaign"],
+    ["experiment", "estimation-budget"],
+    ["experiment", "hand-tolerance"],
+    ["experiment", "snatch-vs-catch"],
+])
+def test_backend_errors_are_one_line_and_exit_2(command, tmp_path, capsys, monkeypatch):
     out = tmp_path / "c"
-    assert main(["campaign", "--tosses", "1", "--out", str(out), "--ray-address", "auto"]) == 2
-    assert "needs --backend ray" in capsys.readouterr().err
+    args = [*command, "--tosses", "1", "--out", str(out)]
+    assert main([*args, "--ray-address", "auto"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "needs --backend ray" in err[0] and err[0].startswith(f"activecatch {command[0]}: ")
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
     # no Ray cluster was started on this machine: 'auto' finds none
-    assert main(["campaign", "--tosses", "1", "--out", str(out), "--backend", "ray", "--ray-address", "auto"]) == 2
+    assert main([*args, "--backend", "ray", "--ray-address", "auto"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "no Ray cluster" in err[0]
-    assert not (out / "results.jsonl").exists()  # refused before anything was written
+    assert len(err) == 1 and "no Ray cluster" in err[0] and err[0].startswith(f"activecatch {command[0]}: ")
+    assert not out.exists()  # refused before anything was written
 
 
 def test_campaign_writes_results_and_summary(tmp_path, capsys):
