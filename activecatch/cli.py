@@ -167,6 +167,11 @@ def _main(argv: list[str] | None) -> int:
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "longest_catch_run",
             "sim_per_wall")}, indent=2))
+        rep = summary["repeatability"]
+        if rep["success_rate"] is not None:
+            lo, hi = rep["ci95"]
+            print(f"as the thesis counted (5.2: attempts with final catch points in one 2-ft cube): "
+                  f"{rep['caught']}/{rep['in_cube']} = {rep['success_rate']:.0%} ({lo:.0%}-{hi:.0%})")
         print(f"wrote {args.out}/results.jsonl and {args.out}/summary.json")
         if summary["errors"]:
             print(f"activecatch campaign: {summary['errors']} of {summary['tosses']} tosses raised; "

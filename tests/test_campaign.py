@@ -8,6 +8,7 @@ import pytest
 from activecatch.experiments import campaign
 from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
 from activecatch.experiments.catch import MISS_MODES
+from activecatch.experiments.repeatability import repeatability
 
 
 def test_wilson_interval_by_hand():
@@ -93,6 +94,9 @@ def test_summary_is_consistent_with_the_lines(two_campaigns):
             assert r["failure_mode"] in MISS_MODES + (campaign.ERROR_MODE,)
     assert on_disk["sim_seconds"] == pytest.approx(sum(r["sim_seconds"] for r in rows))
     assert on_disk["sim_seconds"] > 4 * 0.5 and on_disk["sim_per_wall"] > 0
+    # the thesis's accounting of the same lines (5.2)
+    assert on_disk["repeatability"] == json.loads(json.dumps(repeatability(rows)))
+    assert on_disk["repeatability"]["tosses"] == 4
 
 
 def test_a_toss_seed_replays_its_line(two_campaigns):

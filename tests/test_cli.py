@@ -103,4 +103,9 @@ def test_campaign_writes_results_and_summary(tmp_path, capsys):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["tosses"] == 1 and summary["workers"] == 1 and summary["policy"] == "thesis"
     assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 1
-    assert '"success_rate"' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert '"success_rate"' in out
+    rep = summary["repeatability"]
+    assert rep["tosses"] == 1
+    # one attempt is its own cube's median: counted, and said so
+    assert (rep["in_cube"] == 1) == (rep["attempts"] == 1) == ("as the thesis counted" in out)

@@ -40,6 +40,8 @@ from typing import Callable
 
 import numpy as np
 
+from activecatch.experiments.repeatability import repeatability
+
 Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
 POLICY_NAMES = ("thesis", "improved", "snatch")
 BACKENDS = ("processes", "ray")
@@ -275,6 +277,8 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         wall = time.perf_counter() - t0
     summary = summarise_results(results)
     summary.update(
+        # the same lines counted as the thesis counted its 53 of 75 (5.2)
+        repeatability=repeatability(results),
         wall_seconds=wall,
         sim_per_wall=summary["sim_seconds"] / wall if wall > 0 else None,
         policy=policy,
