@@ -128,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="number of floor objects (grasp-sort only)")
     exp.add_argument("--tosses", type=_positive_int, default=None,
                      help="number of seeded tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
+    exp.add_argument("--workers", type=_positive_int, default=None,
+                     help="worker processes, or tosses in flight on Ray (snatch-vs-catch, hand-tolerance, "
+                          "estimation-budget)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
     _add_backend_options(exp, "the tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
@@ -183,32 +186,23 @@ def _main(argv: list[str] | None) -> int:
 
         from activecatch.experiments import EXPERIMENTS, load
 
-        options = {}
         takes = inspect.signature(load(args.name).run).parameters
         backend = _backend_options(args)
-        if args.backend is not None:
-            if "backend" not in takes:
-                print(f"activecatch experiment: {args.name} has no --backend option", file=sys.stderr)
-                return 2
-            options.update(backend)
-        if args.objects is not None:
-            if args.name != "grasp-sort":
-                print(f"activecatch experiment: {args.name} has no --objects option", file=sys.stderr)
-                return 2
-            if args.objects > 40:
-                print(f"activecatch experiment: --objects must be at most 40, got {args.objects}", file=sys.stderr)
-                return 2
-            options["objects"] = args.objects
-        if args.tosses is not None:
-            if "tosses" not in takes:
-                print(f"activecatch experiment: {args.name} has no --tosses option", file=sys.stderr)
-                return 2
-            options["tosses"] = args.tosses
-        if args.rendered:
-            if not EXPERIMENTS[args.name][2]:
-                print(f"activecatch experiment: {args.name} has no --rendered option", file=sys.stderr)
-                return 2
-            options["rendered"] = True
+        if args.objects is not None and args.objects > 40:
+            raise CliError(f"activecatch experiment: --objects must be at most 40, got {args.objects}")
+        given = {  # option: (keywords of run, whether this experiment takes it)
+            "--backend": (backend if args.backend is not None else None, "backend" in takes),
+            "--objects": (args.objects is not None and {"objects": args.objects}, args.name == "grasp-sort"),
+            "--tosses": (args.tosses is not None and {"tosses": args.tosses}, "tosses" in takes),
+            "--workers": (args.workers is not None and {"workers": args.workers}, "workers" in takes),
+            "--rendered": (args.rendered and {"rendered": True}, EXPERIMENTS[args.name][2]),
+        }
+        options = {}
+        for flag, (keywords, accepted) in given.items():
+            if keywords:
+                if not accepted:
+                    raise CliError(f"activecatch experiment: {args.name} has no {flag} option")
+                options.update(keywords)
         with _backend_errors(args):
             summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))

@@ -38,12 +38,37 @@ def run_cli(*args):
     ["experiment", "delay", "--out", "/tmp/x", "--tosses", "3"],
     ["experiment", "delay", "--out", "/tmp/x", "--backend", "ray"],
     ["experiment", "hand-tolerance", "--out", "/tmp/x", "--backend", "mpi"],
+    ["experiment", "delay", "--out", "/tmp/x", "--workers", "2"],
+    ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--workers", "0"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget"])
+def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
+    import functools
+
+    from activecatch.experiments import load
+
+    seen = {}
+    module = load(name)
+
+    @functools.wraps(module.run)  # keeps the signature the CLI reads the options from
+    def fake_run(out, **kw):
+        seen.update(out=out, **kw)
+        return {"done": True}
+
+    monkeypatch.setattr(module, "run", fake_run)
+    argv = ["experiment", name, "--out", str(tmp_path), "--seed", "4", "--tosses", "3", "--workers", "2"]
+    assert main(argv) == 0
+    assert seen == {"out": tmp_path, "seed": 4, "tosses": 3, "workers": 2}
+    assert main([*argv, "--backend", "processes"]) == 0
+    assert seen["backend"] == "processes" and seen["ray_address"] is None
+    assert '"done": true' in capsys.readouterr().out
 
 
 def test_out_that_is_a_file_is_refused(tmp_path):
