@@ -120,7 +120,31 @@ def test_backend_errors_are_one_line_and_exit_2(command, tmp_path, capsys, monke
     assert main([*args, "--backend", "ray", "--ray-address", "auto"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no Ray cluster" in err[0] and err[0].startswith(f"activecatch {command[0]}: ")
+    # an address where nothing listens, and one that is no address
+    for address, says in ((f"127.0.0.1:{closed_port()}", "no Ray cluster"), ("somewhere", "host:port"),
+                          ("ray://127.0.0.1:10001", "host:port")):
+        assert main([*args, "--backend", "ray", "--ray-address", address]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0] and err[0].startswith(f"activecatch {command[0]}: "), err
     assert not out.exists()  # refused before anything was written
+
+
+def closed_port() -> int:
+    """A local TCP port nothing listens on (bound, then released)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_cluster_is_one_line_of_stderr(tmp_path):
+    # the process's own stderr, Ray's native logging included: it is not asked to connect
+    proc = run_cli("campaign", "--tosses", "1", "--out", str(tmp_path / "c"), "--backend", "ray",
+                   "--ray-address", f"127.0.0.1:{closed_port()}")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "no Ray cluster" in proc.stderr, proc.stderr
+    assert not (tmp_path / "c").exists()
 
 
 def test_campaign_writes_results_and_summary(tmp_path, capsys):

@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import socket
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -126,6 +127,23 @@ def _ray_task(fn: Callable[[int, str], dict], index: int, seed: int, policy: str
     return _run_one(fn, index, seed, policy)
 
 
+def _check_reachable(address: str, timeout: float = 3.0) -> None:
+    """``BackendError`` unless something listens at a ``host:port`` Ray address (a cluster's
+    head node). Asked before ``ray.init``, which, pointed at nothing, retries for about 20 s
+    and writes its own warnings to stderr before giving up. ``"auto"`` is left to Ray (it
+    fails at once when no cluster was started on this machine). Ray Client addresses
+    (``ray://``) are refused: they need ``ray[client]``, which is not installed."""
+    if address == "auto":
+        return
+    host, _, port = address.rpartition(":")
+    if address.startswith("ray://") or not host or not port.isdigit():
+        raise BackendError(f"a Ray address is 'auto' or the head node's host:port, got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as err:
+        raise BackendError(f"no Ray cluster at {address!r}: {err.strerror or err}") from None
+
+
 @contextmanager
 def _ray_session(workers: int, address: str | None):
     """The Ray module, joined to the instance this process has already joined, else to the
@@ -134,11 +152,16 @@ def _ray_session(workers: int, address: str | None):
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
+        if address:
+            _check_reachable(address)
         where = {"address": address} if address else {"num_cpus": workers}
         try:
             ray.init(include_dashboard=False, log_to_driver=False, **where)
         except ConnectionError as err:
             raise BackendError(f"no Ray cluster at {address!r}: {err}") from None
+        except (ValueError, RuntimeError) as err:  # e.g. a cluster of another Ray version
+            raise BackendError(f"Ray could not start or join {address or 'a local instance'!r}: "
+                               f"{str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
     try:
         yield ray
     finally:
