@@ -174,6 +174,29 @@ def test_predict_any_order_and_backward():
     np.testing.assert_allclose(vel[0], Ve[-1], atol=1e-5)
 
 
+def test_a_time_asked_again_gives_the_same_bits_until_the_next_point():
+    """predict keeps its answers per estimate: asked again, the same floats in new arrays;
+    after update, the new estimate's (as a fresh fit fed the same points)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(26) * DT
+    Z = exact_path(P0, V0, K, t)[0] + rng.normal(0, 0.002, (26, 3))
+    fit = feed(DragFit(estimate_k=True), t[:25], Z[:25])
+    times = [float(x) for x in rng.uniform(-0.1, 1.0, 40)]
+    first = [fit.predict(ti) for ti in times]
+    for ti, (p, v) in zip(times, first):
+        p2, v2 = fit.predict(ti)
+        assert p2 is not p and v2 is not v
+        np.testing.assert_array_equal(p2, p)
+        np.testing.assert_array_equal(v2, v)
+        p2[0] += 1.0  # the caller's arrays are its own
+        np.testing.assert_array_equal(fit.predict(ti)[0], p)
+    fit.update(t[25], Z[25])
+    fresh = feed(DragFit(estimate_k=True), t, Z)
+    for ti in times:
+        for a, b in zip(fit.predict(ti), fresh.predict(ti)):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_deterministic():
     rng = np.random.default_rng(1)
     t = 3.0 + np.arange(25) * DT

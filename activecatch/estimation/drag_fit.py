@@ -266,6 +266,9 @@ class DragFit:
         self._delta = np.zeros(_NX)
         self.relinearizations = 0
         self._ahead: list[tuple[tuple, tuple]] = []  # the estimate's flight at t_last + i*step
+        # ``_predict_one``'s answers for this estimate, by time: the planner asks some times twice
+        # (a catch candidate's stop height and the path search's matching, ~20 % of its calls)
+        self._said: dict[float, tuple[tuple, tuple]] = {}
 
     @property
     def n_points(self) -> int:
@@ -455,6 +458,7 @@ class DragFit:
             if not np.allclose(information, information.T) or np.linalg.eigvalsh(information)[0] <= 0.0:
                 raise ValueError("information must be symmetric positive definite")
         self._ahead = []
+        self._said = {}
         self.parabolic.update(t, p)
         if self._t0 is None:
             self._t0 = t
@@ -493,7 +497,14 @@ class DragFit:
         return tuple(p), tuple(v)
 
     def _predict_one(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``predict`` at one time (float), by the same steps as its loops."""
+        """``predict`` at one time (float), by the same steps as its loops; a time asked
+        before for this estimate gives the kept answer (the same floats, new arrays)."""
+        said = self._said.get(t)
+        if said is None:
+            said = self._said[t] = self._predict_floats(t)
+        return np.array(said[0]), np.array(said[1])
+
+    def _predict_floats(self, t: float) -> tuple[tuple, tuple]:
         k, b, h, t_last = self.k, tuple(self.lift), self.step, self._t_last
         if t >= t_last:
             dt = t - t_last
@@ -504,7 +515,7 @@ class DragFit:
                 p, v = _rk4_ball(p, v, rest, h, k, self.gravity, b)
         else:
             p, v = _rk4_ball(*self._state_last(), t - t_last, h, k, self.gravity, b)
-        return np.array(p), np.array(v)
+        return p, v
 
     def predict(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (position, velocity) at time(s) ``t`` (s), WAM frame.
