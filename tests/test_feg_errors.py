@@ -263,3 +263,48 @@ def test_servo_centres_a_blob_in_the_twin():
     e = _errors()
     q_axes = aim_general(tw.world_to_feg(p_ball), mount_offsets=e.mount_offsets_pair()).q
     np.testing.assert_allclose(res.q_feg(), e.reported_from_true(q_axes), atol=3e-4)
+
+
+class _ArraysOnly:
+    """A twin gimbal seen through its array interface only (no plain-float fast path)."""
+
+    def __init__(self, dev):
+        self._dev = dev
+        self.joint_names, self.torque_limit = dev.joint_names, dev.torque_limit
+
+    def read(self):
+        return self._dev.read()
+
+    def command_servo(self, *args):
+        self._dev.command_servo(*args)
+
+
+def test_float_fast_path_is_the_array_path_bit_for_bit(twin):
+    """ErroneousGimbal over the twin (plain floats) against the same device through arrays only."""
+    e = _errors()
+    fast = apply_feg_errors(twin, e)[0]
+    slow = ErroneousGimbal(_ArraysOnly(twin.gimbals[0]), e.zero_error[:2], e.gear_error[:2])
+    assert fast._fast and not slow._fast
+    rng = np.random.default_rng(3)
+    dev, c = twin.gimbals[0], twin.data.ctrl
+    for _ in range(100):
+        twin.data.qpos[dev._qpos] = rng.normal(0.0, 0.5, 2)
+        twin.data.time += rng.uniform(1e-4, 3e-3)
+        a, b = fast.read(), slow.read()
+        assert a.t == b.t and a.q.tobytes() == b.q.tobytes() and a.qd.tobytes() == b.qd.tobytes()
+        q_d, qd_d, ff = rng.normal(0, 0.5, 2), rng.normal(0, 2, 2), rng.normal(0, 0.1, 2)
+        kp, kd = tuple(rng.uniform(1, 30, 2)), (0.3, 0.4)
+        out = []
+        for g in (fast, slow):
+            g.command_servo(q_d, qd_d, kp, kd, ff if g is fast else ff.copy())
+            out.append((c.copy(), twin.model.actuator_gainprm[:, 0].copy(), twin.model.actuator_biasprm[:, 1:3].copy()))
+        for x, y in zip(*out):
+            assert x.tobytes() == y.tobytes()
+    with pytest.raises(ValueError, match="expected 2 torques"):
+        fast.command_servo(q_d, qd_d, kp, kd, np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        fast.command_servo(q_d, qd_d, kp, kd, np.array([0.0, math.nan]))
+    with pytest.raises(ValueError, match="non-finite"):
+        fast.command_servo(np.array([math.inf, 0.0]), qd_d, kp, kd, ff)
+    apply_feg_errors(twin, FegErrors.none())
+    twin.reset()

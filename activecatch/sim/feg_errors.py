@@ -177,6 +177,11 @@ class ErroneousGimbal:
         self._k = 1.0 + self.gear_error
         self.joint_names = inner.joint_names
         self.torque_limit = np.asarray(inner.torque_limit, float).copy()
+        # the 400 Hz read and servo command in plain floats per joint when the
+        # inner device offers them (the twin's does): numpy's per-call overhead
+        # dominates for two joints; same arithmetic, element by element
+        self._z_list, self._k_list = self.zero_error.tolist(), self._k.tolist()
+        self._fast = hasattr(inner, "read_lists") and hasattr(inner, "servo_lists")
 
     @property
     def inner(self):
@@ -189,6 +194,11 @@ class ErroneousGimbal:
         return self.zero_error + self._k * np.asarray(q_reported, float)
 
     def read(self) -> JointState:
+        if self._fast:
+            t, q, qd = self._inner.read_lists()
+            z, k = self._z_list, self._k_list
+            return JointState(t, np.array([(q[0] - z[0]) / k[0], (q[1] - z[1]) / k[1]]),
+                              np.array([qd[0] / k[0], qd[1] / k[1]]))
         s = self._inner.read()
         return JointState(s.t, (s.q - self.zero_error) / self._k, s.qd / self._k)
 
@@ -213,9 +223,23 @@ class ErroneousGimbal:
             k2 = self._k**2
             self._gains = (np.broadcast_to(np.asarray(kp, float), (2,)) / k2,
                            np.broadcast_to(np.asarray(kd, float), (2,)) / k2)
+            self._gains_key = (tuple(self._gains[0].tolist()), tuple(self._gains[1].tolist()))
             self._gain_key = key
-        ff = None if tau_ff is None else np.asarray(tau_ff, dtype=float) / self._k
-        self._inner.command_servo(self.zero_error + self._k * q_d, self._k * qd_d, *self._gains, ff)
+        if not self._fast:
+            ff = None if tau_ff is None else np.asarray(tau_ff, dtype=float) / self._k
+            self._inner.command_servo(self.zero_error + self._k * q_d, self._k * qd_d, *self._gains, ff)
+            return
+        z, k = self._z_list, self._k_list
+        (q1, q2), (w1, w2) = q_d.tolist(), qd_d.tolist()
+        if tau_ff is None:
+            ff = None
+        else:
+            ff = np.asarray(tau_ff, dtype=float)
+            if ff.shape != (2,):
+                raise ValueError(f"expected 2 torques for {self.joint_names}, got shape {ff.shape}")
+            f1, f2 = ff.tolist()
+            ff = [f1 / k[0], f2 / k[1]]
+        self._inner.servo_lists([z[0] + k[0] * q1, z[1] + k[1] * q2], [k[0] * w1, k[1] * w2], self._gains_key, ff)
 
     def true_q(self) -> np.ndarray:
         return self._inner.true_q()

@@ -49,6 +49,15 @@ def _as_slice(idx):
     return a
 
 
+def _rint(v: float) -> float:
+    """np.rint of one float, bit for bit: half to even (``round``), the sign
+    kept on a zero result (rint(-0.4) is -0.0), NaN and inf left as they are."""
+    try:
+        return math.copysign(round(v), v)
+    except (ValueError, OverflowError):  # nan, inf
+        return v
+
+
 class TwinJointDevice:
     """A group of the twin's joints seen through its sensors and motors.
 
@@ -78,27 +87,44 @@ class TwinJointDevice:
         self._neg_limit = -self.torque_limit
         self._sensor = sensor
         self._wc = 2 * math.pi * sensor.velocity_cutoff_hz
+        # the hot paths (400 Hz reads and servo commands) in plain floats per
+        # joint: numpy's per-call overhead dominates for 2-4 joints
+        self._res = np.broadcast_to(np.asarray(sensor.resolution, dtype=float), (self._n,)).tolist()
+        self._lim = self.torque_limit.tolist()
+        # MjData's arrays are views of buffers fixed for the data's life: look them up once
+        self._qpos_all = twin.data.qpos
+        self._ctrl_all = twin.data.ctrl
         self.reset_sensors()
 
     def _quantise(self, q: np.ndarray) -> np.ndarray:
         res = self._sensor.resolution
         return np.rint(q / res) * res  # np.round(x) without its dispatch (it calls rint)
 
+    def _quantised(self) -> list[float]:
+        """``_quantise`` of the joints' positions in plain floats, bit for bit."""
+        return [_rint(x / r) * r for x, r in zip(self._qpos_all[self._qpos].tolist(), self._res)]
+
     def reset_sensors(self) -> None:
-        self._q_meas = self._quantise(self._twin.data.qpos[self._qpos])
-        self._qd_est = np.zeros(self._n)
+        self._q_meas = self._quantised()
+        self._qd_est = [0.0] * self._n
         self._t = self._twin.time
 
-    def read(self) -> JointState:
-        t = self._twin.time
+    def read_lists(self) -> tuple[float, list[float], list[float]]:
+        """``read()`` as (t, q, qd) in plain floats (for wrappers such as
+        ``ErroneousGimbal``, which would otherwise unpack the arrays again)."""
+        t = self._twin.data.time
         if t > self._t:
-            q_new = self._quantise(self._twin.data.qpos[self._qpos])
+            q_new = self._quantised()
             dt = t - self._t
-            raw = (q_new - self._q_meas) / dt
-            self._qd_est += (1.0 - math.exp(-self._wc * dt)) * (raw - self._qd_est)
+            c = 1.0 - math.exp(-self._wc * dt)  # first-order filter on the differenced positions
+            self._qd_est = [v + c * ((q1 - q0) / dt - v) for v, q1, q0 in zip(self._qd_est, q_new, self._q_meas)]
             self._q_meas = q_new
             self._t = t
-        return JointState(self._t, self._q_meas.copy(), self._qd_est.copy())
+        return self._t, self._q_meas, self._qd_est
+
+    def read(self) -> JointState:
+        t, q, qd = self.read_lists()
+        return JointState(t, np.array(q), np.array(qd))
 
     def _check(self, x, what: str) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -116,8 +142,10 @@ class TwinJointDevice:
 
     def _set_servo_gains(self, kp, kd) -> None:
         key = (self._gain_key(kp), self._gain_key(kd))
-        if key == self._servo_gains:
-            return
+        if key != self._servo_gains:
+            self._apply_servo_gains(key)
+
+    def _apply_servo_gains(self, key: tuple) -> None:
         m = self._twin.model
         m.actuator_gainprm[self._servo_p, 0] = key[0]
         m.actuator_biasprm[self._servo_p, 1] = [-k for k in key[0]]
@@ -127,7 +155,7 @@ class TwinJointDevice:
 
     def command(self, tau) -> None:
         tau = self._check(tau, "torques")
-        self._twin.data.ctrl[self._ctrl] = clip(tau, self._neg_limit, self.torque_limit)
+        self._ctrl_all[self._ctrl] = clip(tau, self._neg_limit, self.torque_limit)
         if self._servo_p is not None:
             self._set_servo_gains(0.0, 0.0)
 
@@ -136,14 +164,29 @@ class TwinJointDevice:
         if self._servo_p is None:
             raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
         q_d, qd_d = self._check(q_d, "set points"), self._check(qd_d, "set-point rates")
-        self._set_servo_gains(kp, kd)
-        ctrl = self._twin.data.ctrl
+        ff = None if tau_ff is None else self._check(tau_ff, "torques").tolist()
+        self.servo_lists(q_d.tolist(), qd_d.tolist(), (self._gain_key(kp), self._gain_key(kd)), ff)
+
+    def servo_lists(self, q_d: list, qd_d: list, gains: tuple, tau_ff: list | None) -> None:
+        """``command_servo`` for set points already checked, as lists of floats,
+        with the gains as their key ``(kp per joint, kd per joint)``, tuples of
+        floats (wrappers such as ``ErroneousGimbal`` keep theirs converted)."""
+        if self._servo_p is None:
+            raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
+        if not all(map(math.isfinite, q_d + qd_d)):  # e.g. a wrapper's scaling overflowed
+            raise ValueError(f"non-finite set points for {self.joint_names}")
+        if gains != self._servo_gains:
+            self._apply_servo_gains(gains)
+        ctrl = self._ctrl_all
         ctrl[self._servo_p] = q_d
         ctrl[self._servo_d] = qd_d
         if tau_ff is None:
             ctrl[self._ctrl] = 0.0
         else:
-            ctrl[self._ctrl] = clip(self._check(tau_ff, "torques"), self._neg_limit, self.torque_limit)
+            if not all(map(math.isfinite, tau_ff)):
+                raise ValueError(f"non-finite torques for {self.joint_names}")
+            # clip(tau, -limit, limit) per joint, in np.minimum(np.maximum(...))'s order
+            ctrl[self._ctrl] = [min(max(x, -m), m) for x, m in zip(tau_ff, self._lim)]
 
     # ground truth for experiments and tests (not for the control stack)
     def true_q(self) -> np.ndarray:
