@@ -386,3 +386,34 @@ def test_clip_is_numpys_bit_for_bit():
             continue
         a = np.clip(np.array([x]), np.array([lo]), np.array([hi]))
         assert a.tobytes() == clip(np.array([x]), np.array([lo]), np.array([hi])).tobytes(), (x, lo, hi)
+
+
+def test_kept_endpoint_gives_the_bits_of_a_fresh_evaluation():
+    """_position_solve keeps the last q's (p, J, S): a chain of solves each seeded where the
+    last converged (the forearm's posture search) gives the bits of solves that keep nothing."""
+    rng = np.random.default_rng(7)
+
+    def chain(forget: bool):
+        q = np.array(WAM_HOME, float)
+        out = []
+        for p in rng_targets:
+            if forget:
+                wc._LAST_ENDPOINT = (None, None)
+            q_k, ok = wc.joint_position_for(q, p, q)
+            jd = wc.cartesian_to_joint_desired(q, p, rng_vel, -rng_vel, q)
+            out.append((q_k, ok, jd.q, jd.qd, jd.qdd))
+            if ok:
+                q = q_k
+        return out
+
+    p0 = wam.endpoint(np.array(WAM_HOME, float))
+    rng_targets = [p0 + 0.02 * k * rng.normal(size=3) for k in range(12)]
+    rng_vel = rng.normal(size=3)
+    for a, b in zip(chain(False), chain(True)):
+        assert a[1] == b[1]
+        for x, y in zip(a[:1] + a[2:], b[:1] + b[2:]):
+            np.testing.assert_array_equal(x, y)
+    q = rng.uniform(-1.0, 1.0, 4)
+    for x, y in zip(wc._endpoint_at(q), wd.endpoint_jacobian_from_frames(wd.frames(q))):
+        np.testing.assert_array_equal(x, y)
+        assert not x.flags.writeable

@@ -437,6 +437,27 @@ def _damped_jjt(J: np.ndarray, singular_threshold: float) -> np.ndarray:
     return JJ
 
 
+#: (q's bytes, (p, J, S) at q) of the last position ``_endpoint_at`` evaluated
+_LAST_ENDPOINT: tuple = (None, None)
+
+
+def _endpoint_at(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """End point, Jacobian and joint axes at q (``wd.endpoint_jacobian_from_frames``), read-only.
+    The last q is kept: a Newton solve seeded where the previous one converged (the posture
+    search along a path, 4.6; the forearm's posture from the tick's q_d) starts where the
+    previous solve last evaluated."""
+    global _LAST_ENDPOINT
+    key = q.tobytes()
+    last = _LAST_ENDPOINT
+    if last[0] == key:
+        return last[1]
+    pJS = wd.endpoint_jacobian_from_frames(wd.frames(q))
+    for x in pJS:
+        x.flags.writeable = False
+    _LAST_ENDPOINT = (key, pJS)
+    return pJS
+
+
 def _position_solve(q_now, p_d: np.ndarray, q: np.ndarray, tol: float, max_iter: int):
     """q with FK(q) = p_d: Newton's method on the position from ``q`` (minimum-norm steps),
     ``wam_ik.position_ik`` from the seed where it does not converge or leaves the joint
@@ -444,8 +465,7 @@ def _position_solve(q_now, p_d: np.ndarray, q: np.ndarray, tol: float, max_iter:
     ok = False
     err = math.inf
     for _ in range(max_iter + 1):
-        T = wd.frames(q)
-        p, J, S = wd.endpoint_jacobian_from_frames(T)
+        p, J, S = _endpoint_at(q)
         e = p_d - p
         err = math.sqrt(float(e @ e))
         if err < tol:
@@ -463,7 +483,7 @@ def _position_solve(q_now, p_d: np.ndarray, q: np.ndarray, tol: float, max_iter:
     res = wam_ik.position_ik(p_d, np.clip(seed, _LO, _HI), tol=tol)
     if not res.success:
         return res.q, res.error, False, None
-    return res.q, res.error, True, wd.endpoint_jacobian_from_frames(wd.frames(res.q))
+    return res.q, res.error, True, _endpoint_at(np.asarray(res.q, dtype=float))
 
 
 def joint_position_for(q_now, p_d, q_seed=None, *, tol: float = 1e-7, max_iter: int = 8) -> tuple[np.ndarray, bool]:
