@@ -239,3 +239,27 @@ def test_base_parameters_reproduce_the_full_regressor():
     np.testing.assert_allclose(Y @ B.full(B.of(a)), Y @ a, atol=1e-10)
     # link 1 turns about one axis at the shoulder: only its inertia about z0 acts
     assert sum(name.endswith("_1") and not name.startswith(("viscous", "coulomb")) for name in B.names) == 1
+
+
+def test_kept_link_geometry_gives_the_bits_of_a_fresh_pass():
+    """link_motion keeps the q-only part of its last few passes: passes that revisit a q
+    (as quantised encoders do) give the bits of passes that keep nothing."""
+    rng = np.random.default_rng(11)
+    qs = rng.uniform(-2.0, 2.0, (6, 4))
+    seq = [qs[i] for i in rng.integers(0, 6, 60)]  # revisits, within and beyond what is kept
+    rates = rng.uniform(-3.0, 3.0, (60, 3, 4))
+
+    def passes(forget: bool):
+        out = []
+        for q, (qd, qdr, qddr) in zip(seq, rates):
+            if forget:
+                wd._GEOMETRY.clear()
+            out.append(wd.regressor(q.copy(), qd, qdr, qddr, coulomb_eps=0.05))
+        return out
+
+    for a, b in zip(passes(False), passes(True)):
+        np.testing.assert_array_equal(a, b)
+    assert len(wd._GEOMETRY) <= wd._GEOMETRY_KEEP
+    mo = wd.link_motion(qs[0], *rates[0])
+    assert not mo.T.flags.writeable
+    np.testing.assert_array_equal(mo.T, wd.frames(qs[0]))

@@ -433,30 +433,53 @@ class LinkMotion:
         self.T, self.Jb, self.W, self.F = T, Jb, W, F
 
 
+#: The q-only part of recent forward passes, q's bytes -> (T, S, XT), read-only, most recent last.
+_GEOMETRY: dict[bytes, tuple] = {}
+#: How many q ``_GEOMETRY`` keeps: the measured joints take a few quantised values while the
+#: arm holds still or turns slowly (4 keep ~60 % of a catch's 200 Hz passes).
+_GEOMETRY_KEEP = 4
+
+
+def _link_geometry(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frames T, joint axes S and the transposed inverse adjoints XT of a pass at q
+    (all that depends on q alone), kept for the last few q."""
+    key = q.tobytes()
+    g = _GEOMETRY.pop(key, None)
+    if g is None:
+        T = frames(q)
+        # Ad(T_k) = [[R, 0], [[o]R, R]]: its third column is the Plucker axis of
+        # joint k+1 about the base origin, (z_k, o_k x z_k); its inverse transpose
+        # [[R, [o]R], [0, R]] turns base-frame row vectors into frame k.
+        R = T[:, :3, :3]
+        oR = _skew(T[:, :3, 3].copy()) @ R
+        S = np.empty((4, 6))
+        S[:, :3] = T[:4, :3, 2]
+        S[:, 3:] = oR[:4, :, 2]
+        XT = np.zeros((4, 6, 6))
+        XT[:, :3, :3] = R[1:]
+        XT[:, 3:, 3:] = R[1:]
+        XT[:, :3, 3:] = oR[1:]
+        g = (T, S, XT)
+        for x in g:
+            x.flags.writeable = False
+        if len(_GEOMETRY) >= _GEOMETRY_KEEP:
+            _GEOMETRY.pop(next(iter(_GEOMETRY)), None)  # the least recently used
+    _GEOMETRY[key] = g
+    return g
+
+
 def link_motion(q, qd, qd_r, qdd_r, gravity=GRAVITY_WAM) -> LinkMotion:
     """Forward pass of the Slotine-Li Newton-Euler algorithm (module
     docstring): world-frame joint axes s_j, the actual and reference link
     velocities and reference spatial accelerations as cumulative sums, all
     turned into the links' own frames. Inputs are not validated (hot path)."""
-    T = frames(q)
-    # Ad(T_k) = [[R, 0], [[o]R, R]]: its third column is the Plucker axis of
-    # joint k+1 about the base origin, (z_k, o_k x z_k); its inverse transpose
-    # [[R, [o]R], [0, R]] turns base-frame row vectors into frame k.
-    R = T[:, :3, :3]
-    oR = _skew(T[:, :3, 3].copy()) @ R
-    S = np.empty((4, 6))
-    S[:, :3] = T[:4, :3, 2]
-    S[:, 3:] = oR[:4, :, 2]
+    T, S, XT = _link_geometry(np.asarray(q, dtype=float))
     Q = np.array((qd, qd_r, qdd_r), dtype=float)
     SQ = Q.T[:, :, None] * S[:, None, :]  # s_j q'_j, s_j qr'_j, s_j qr''_j
     SQ[0, 2, 3:] -= gravity  # the base's fictitious acceleration -g
     C = (_TRI4 @ SQ.reshape(4, 18)).reshape(4, 3, 6)  # sums over j <= i
     # the J' qr' part of the reference acceleration: sum_j (v_j x s_j) qr'_j
     C[:, 2] += _TRI4 @ ((C[:, 0, :, None] * SQ[:, 1, None, :]).reshape(4, 36) @ _CRM)
-    XT = np.zeros((4, 6, 6))
-    XT[:, :3, :3] = R[1:]
-    XT[:, 3:, 3:] = R[1:]
-    XT[:, :3, 3:] = oR[1:]
     G = np.empty((4, 7, 6))
     G[:, :4] = S
     G[:, 4:] = C
