@@ -292,6 +292,25 @@ def test_path_prediction_blend():
         tr.reference(0.0)
 
 
+
+def test_path_blend_is_numpys_elementwise_arithmetic_bit_for_bit():
+    """The blend in plain floats against (1 - w) * own + w * path in numpy, on random tracks and paths."""
+    rng = np.random.default_rng(5)
+    tr = GeneralizedTracker(2)
+    for k in range(40):
+        tr.record_eye(0.01 * k, rng.normal(0, 0.3, 2))
+        tr.measure(0.01 * k - 0.005, 0.01 * k, rng.normal(0, 0.01, 2))
+    for _ in range(200):
+        path = tuple(rng.normal(0, 1, 2) * 10.0 ** rng.integers(-6, 3) for _ in range(3))
+        w = rng.uniform(0, 1, 2) if rng.random() < 0.5 else float(rng.uniform(0, 1))
+        tr.set_path_prediction(lambda t, path=path: path, w)
+        t = 0.4 + rng.uniform(0, 0.05)
+        own = tr.estimate(t)
+        wa = np.broadcast_to(np.asarray(w, float), (2,))
+        for got, a, b in zip(tr.reference(t), own, path):
+            assert got.tobytes() == ((1.0 - wa) * a + wa * b).tobytes()
+
+
 def test_bad_input():
     with pytest.raises(ValueError):
         GeneralizedTrackerParams(lambda_max=1.0)

@@ -125,3 +125,44 @@ def test_open_hand_without_closing_does_not_hold():
     put_ball(twin, c + np.array([0.0, 0.3, 0.0]), v=(0.0, -3.0, 0.0))  # passes across the open hand
     twin.loop.run_until(0.6)
     assert np.linalg.norm(twin.ball_position() - twin.data.site_xpos[centre]) > 0.15
+
+
+class _RecordingHand:
+    def __init__(self):
+        self.calls = []
+
+    def read(self):
+        from activecatch.hw.interfaces import JointState
+
+        return JointState(0.0, np.array(TALON_OPEN), np.zeros(3))
+
+    def command_servo(self, q_d, qd_d, kp, kd, tau_ff=None):
+        self.calls.append((np.array(q_d), np.array(qd_d)))
+
+
+def _slew_with_arrays(servo, set_point, dt):
+    """The device-servo update's slew in numpy, as it was written before the plain-float version."""
+    lim = servo.limits
+    speeds = np.array([lim.forearm_speed, lim.finger_speed, lim.finger_speed])
+    set_point = set_point + np.minimum(np.maximum(servo._target - set_point, -speeds * dt), speeds * dt)
+    period = dt if dt > 0 else 1.0 / 400.0
+    rate = np.minimum(np.maximum((servo._target - set_point) / period, -speeds), speeds)
+    return set_point, set_point + 0.5 * period * rate, rate
+
+
+def test_device_servo_slew_in_floats_is_the_array_arithmetic_bit_for_bit():
+    hand = _RecordingHand()
+    servo = TalonServo(hand, device_servo=True)
+    rng = np.random.default_rng(4)
+    ref, t = servo._set.copy(), 0.0
+    for k in range(300):
+        if k % 7 == 0:
+            servo.set_forearm(rng.uniform(-2, 2))
+            servo.close(t) if rng.random() < 0.5 else servo.open(rng.random())
+        t_prev = t
+        t += 0.0 if k == 0 else float(rng.choice([0.0025, rng.uniform(1e-4, 0.01)]))
+        servo.update(t)
+        ref, q_d, rate = _slew_with_arrays(servo, ref, 0.0 if k == 0 else t - t_prev)
+        got_q, got_rate = hand.calls[-1]
+        assert servo._set.tobytes() == ref.tobytes()
+        assert got_q.tobytes() == q_d.tobytes() and got_rate.tobytes() == rate.tobytes()

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from activecatch.config import DEFAULT, TalonLimits
-from activecatch.checks import clip
 from activecatch.control.hold import TALON_HOLD_GAINS
 from activecatch.hw.interfaces import Hand
 
@@ -62,15 +61,21 @@ class TalonServo:
     def update(self, t: float) -> np.ndarray:
         dt = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
-        speeds = np.array([self.limits.forearm_speed, self.limits.finger_speed, self.limits.finger_speed])
-        step = clip(self._target - self._set, -speeds * dt, speeds * dt)
-        self._set += step
+        lim = self.limits
+        speeds = (lim.forearm_speed, lim.finger_speed, lim.finger_speed)
+        # the slew per joint in plain floats (numpy's per-call overhead dominates for
+        # three joints), in numpy's order: set += clip(target - set, -speed dt, speed dt)
+        target = self._target.tolist()
+        sp = [s + min(max(g - s, -v * dt), v * dt) for s, g, v in zip(self._set.tolist(), target, speeds)]
+        self._set[:] = sp
         if self.device_servo:
             # the set point keeps slewing until the next update: give the servo that
             # rate and the set point of the coming period's middle
             period = dt if dt > 0 else 1.0 / DEFAULT.rates.eye_control_hz
-            rate = clip((self._target - self._set) / period, -speeds, speeds)
-            self.hand.command_servo(self._set + 0.5 * period * rate, rate, self.kp, self.kd)
+            rate = [min(max((g - s) / period, -v), v) for s, g, v in zip(sp, target, speeds)]
+            half = 0.5 * period
+            self.hand.command_servo(np.array([s + half * r for s, r in zip(sp, rate)]), np.array(rate),
+                                    self.kp, self.kd)
             return np.zeros(3)
         s = self.hand.read()
         tau = -self.kp * (s.q - self._set) - self.kd * s.qd

@@ -207,6 +207,8 @@ class TrackerBase:
         self._path_fn = fn
         self._path_weight = w if fn is not None else np.zeros(self.n_joints)
         self._blends = fn is not None and bool(np.any(w))
+        # the blend's weights per joint as floats (w1 = 1 - w, elementwise as numpy does)
+        self._w_pairs = list(zip((1.0 - self._path_weight).tolist(), self._path_weight.tolist()))
 
     def reference(self, t: float) -> Reference:
         """Joint targets (q_d, qd_d, qdd_d) at time ``t`` for the eye controller."""
@@ -217,15 +219,17 @@ class TrackerBase:
         path = self._path_fn(t)
         if len(path) != 3:
             raise ValueError("path prediction must return (q, qd, qdd)")
-        w = self._path_weight
-        w1 = 1.0 - w
+        # (1 - w) own + w path per joint in plain floats, the products and the sum
+        # rounded as numpy's elementwise ops round them: numpy's per-call
+        # overhead dominates for two joints (400 Hz, both eyes)
+        wp = self._w_pairs
         out = []
         for a, b in zip(own, path):
             b = np.asarray(b, dtype=float)
-            # math.isfinite over a few floats is cheaper than np.isfinite (400 Hz, both eyes)
-            if b.shape != (self.n_joints,) or not all(map(math.isfinite, b.tolist())):
+            bl = b.tolist()
+            if b.shape != (self.n_joints,) or not all(map(math.isfinite, bl)):
                 raise ValueError(f"path prediction must return finite arrays of shape ({self.n_joints},)")
-            out.append(w1 * a + w * b)
+            out.append(np.array([w1 * x + w * y for (w1, w), x, y in zip(wp, np.asarray(a, dtype=float).tolist(), bl)]))
         return out[0], out[1], out[2]
 
     # -- helpers for subclasses --------------------------------------------
