@@ -303,3 +303,30 @@ def test_feedforward_with_true_parameters_tracks_in_mujoco():
     ts, e_pd, _, _ = simulate_mujoco(fc.PDController(), traj_3_17, q0, 1.5)
     ts, e_ff, _, _ = simulate_mujoco(fc.FeedForwardController(_a_true()), traj_3_17, q0, 1.5)
     np.testing.assert_array_less(10.0 * _rms_after(ts, e_ff, 0.5), _rms_after(ts, e_pd, 0.5))
+
+
+@pytest.mark.parametrize("full_gamma", [False, True])
+def test_eye_block_adaptation_is_adapt_bit_for_bit(full_gamma):
+    """_adapt_at with the reference in plain floats (the 400 Hz eye block's path, np.dot
+    products) against adapt() with arrays and ``@``, on random states."""
+    rng = np.random.default_rng(6)
+    gamma = np.array(fc.DEFAULT_GAMMA) * rng.uniform(0.5, 2.0)
+    if full_gamma:
+        A = rng.normal(0, 0.1, (fd.N_PARAMS, fd.N_PARAMS))
+        gamma = np.diag(gamma) + A @ A.T
+    a, b = (fc.SlotineLiAdaptiveController(gamma=gamma) for _ in range(2))
+    t = 1.0
+    for _ in range(300):
+        q, qd, q_d, qd_d, qdd_d = (rng.normal(0, 1, 2) * 10.0 ** rng.integers(-3, 2) for _ in range(5))
+        if rng.random() < 0.2:
+            q_d, qd_d, qdd_d = q.copy(), qd.copy(), np.zeros(2)  # holding: exact zeros in Y and s
+        t += float(rng.choice([0.0, 0.0025, rng.uniform(1e-4, 0.01)]))
+        a.adapt(t, q, qd, q_d, qd_d, qdd_d)
+        lam = b.lam
+        e1, e2, ed1, ed2 = q[0] - q_d[0], q[1] - q_d[1], qd[0] - qd_d[0], qd[1] - qd_d[1]
+        Y = b._adapt_at(t, q.tolist(), qd.tolist(), (qd_d[0] - lam * e1, qd_d[1] - lam * e2),
+                        (qdd_d[0] - lam * ed1, qdd_d[1] - lam * ed2), np.array([ed1 + lam * e1, ed2 + lam * e2]))
+        assert b.a_hat.tobytes() == a.a_hat.tobytes()
+        Y_ref = fd.regressor(q, qd, qd_d - lam * (q - q_d), qdd_d - lam * (qd - qd_d))
+        assert Y.tobytes() == Y_ref.tobytes()
+        assert np.dot(Y, b.a_hat).tobytes() == (Y_ref @ a.a_hat).tobytes()

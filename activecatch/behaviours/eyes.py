@@ -344,7 +344,7 @@ class EyeSystem:
                     if self.adapting:
                         ctrl.adapt(t, s.q, s.qd, q_d, qd_d, qdd_d)
                     Y = fd.regressor(q, qd, qd_r, qdd_r)
-                tau_ff = Y @ ctrl.a_hat
+                tau_ff = np.dot(Y, ctrl.a_hat)  # Y a^, as ``@`` computes it, without matmul's dispatch
             cam.gimbal.command_servo(q_d, qd_d, self.params.kp, self.params.kd, tau_ff)
 
 

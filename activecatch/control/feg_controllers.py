@@ -250,6 +250,7 @@ class SlotineLiAdaptiveController(FeedForwardController):
         if not (math.isfinite(self.adapt_hz) and self.adapt_hz > 0.0):
             raise ValueError(f"adapt_hz must be positive, got {adapt_hz!r}")
         self._Ya = np.zeros((2, fd.N_PARAMS))
+        self._YaT = self._Ya.T  # a view of the buffer: Y^T without building it at every tick
         self.reset()
 
     def reset(self) -> None:
@@ -286,7 +287,9 @@ class SlotineLiAdaptiveController(FeedForwardController):
         if dt < 0.0:
             raise ValueError(f"time went backwards: {t} < {self._t_adapt}")
         if dt > 0.0:
-            self.a_hat = self.a_hat + dt * -(self.gamma @ (Y.T @ s))
+            # np.dot: the BLAS products of ``@`` (bit for bit) without matmul's ufunc
+            # dispatch; a - dt g is a + dt (-g) exactly (IEEE subtraction adds the negation)
+            self.a_hat = self.a_hat - dt * np.dot(self.gamma, np.dot(self._YaT, s))
         self._t_adapt = t
         return Y
 
