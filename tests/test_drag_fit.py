@@ -363,3 +363,71 @@ def test_lift_and_k_together_on_clean_data():
                        relinearize_dv=0.0, relinearize_dk=0.0, relinearize_db=0.0), t, Pe)
     assert fit.k == pytest.approx(0.03, rel=1e-4)
     np.testing.assert_allclose(fit.lift, LIFT, atol=1e-4)
+
+
+# The RK4 as it was written before the steps were factored out (k s hoisted), kept as the
+# reference its bits are checked against.
+def _rk4_ball_reference(p, v, duration: float, step: float, k: float, g: float, b: tuple = (0.0, 0.0, 0.0)):
+    """Fixed-step RK4 of p'' = (0,0,-g) - k|v|v + b x v over ``duration`` (s, may be negative).
+
+    Plain floats: for a 6-state ODE this beats numpy's per-call overhead.
+    Returns (p, v) as tuples.
+    """
+    n = max(1, math.ceil(abs(duration) / step - 1e-9))
+    h = duration / n
+    h2, h6 = 0.5 * h, h / 6.0
+    px, py, pz = p
+    vx, vy, vz = v
+    bx, by, bz = b
+    sqrt = math.sqrt
+    for _ in range(n):
+        s = sqrt(vx * vx + vy * vy + vz * vz)
+        a1x = -k * s * vx + by * vz - bz * vy
+        a1y = -k * s * vy + bz * vx - bx * vz
+        a1z = -g - k * s * vz + bx * vy - by * vx
+        ux, uy, uz = vx + h2 * a1x, vy + h2 * a1y, vz + h2 * a1z
+        s = sqrt(ux * ux + uy * uy + uz * uz)
+        a2x = -k * s * ux + by * uz - bz * uy
+        a2y = -k * s * uy + bz * ux - bx * uz
+        a2z = -g - k * s * uz + bx * uy - by * ux
+        wx, wy, wz = vx + h2 * a2x, vy + h2 * a2y, vz + h2 * a2z
+        s = sqrt(wx * wx + wy * wy + wz * wz)
+        a3x = -k * s * wx + by * wz - bz * wy
+        a3y = -k * s * wy + bz * wx - bx * wz
+        a3z = -g - k * s * wz + bx * wy - by * wx
+        qx, qy, qz = vx + h * a3x, vy + h * a3y, vz + h * a3z
+        s = sqrt(qx * qx + qy * qy + qz * qz)
+        a4x = -k * s * qx + by * qz - bz * qy
+        a4y = -k * s * qy + bz * qx - bx * qz
+        a4z = -g - k * s * qz + bx * qy - by * qx
+        # position stages: k1 = v, k2 = u, k3 = w, k4 = q
+        px += h6 * (vx + 2.0 * (ux + wx) + qx)
+        py += h6 * (vy + 2.0 * (uy + wy) + qy)
+        pz += h6 * (vz + 2.0 * (uz + wz) + qz)
+        vx += h6 * (a1x + 2.0 * (a2x + a3x) + a4x)
+        vy += h6 * (a1y + 2.0 * (a2y + a3y) + a4y)
+        vz += h6 * (a1z + 2.0 * (a2z + a3z) + a4z)
+    return (px, py, pz), (vx, vy, vz)
+
+
+def test_rk4_steps_give_the_bits_of_the_reference_rk4():
+    """_rk4_ball (any span, with and without lift) and _rk4_steps' kept nodes (a step per node)
+    against the RK4 written out as before."""
+    from activecatch.estimation.drag_fit import _rk4_ball, _rk4_steps
+
+    def bits(x):  # signed zeros told apart
+        return np.array(x, dtype=float).tobytes()
+
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        p, v = tuple(rng.normal(size=3)), tuple(rng.normal(scale=4.0, size=3))
+        b = (0.0, 0.0, 0.0) if trial % 3 == 0 else tuple(rng.normal(scale=0.5, size=3))
+        k, step = float(rng.uniform(0.0, 0.05)) if trial % 5 else 0.0, 0.002
+        span = float(rng.uniform(-0.3, 0.3))
+        assert bits(_rk4_ball(p, v, span, step, k, G, b)) == bits(_rk4_ball_reference(p, v, span, step, k, G, b))
+        nodes = [(p, v)]
+        end = _rk4_steps(p, v, step, 7, k, G, b, nodes)
+        ref = [(p, v)]
+        for _ in range(7):
+            ref.append(_rk4_ball_reference(*ref[-1], step, step, k, G, b))
+        assert bits(nodes) == bits(ref) and bits(end) == bits(ref[-1])

@@ -67,38 +67,42 @@ def _n_steps(span: float, step: float) -> int:
 
 
 def _rk4_ball(p, v, duration: float, step: float, k: float, g: float, b: tuple = (0.0, 0.0, 0.0)):
-    """Fixed-step RK4 of p'' = (0,0,-g) - k|v|v + b x v over ``duration`` (s, may be negative).
-
-    Plain floats: for a 6-state ODE this beats numpy's per-call overhead.
-    Returns (p, v) as tuples.
-    """
+    """Fixed-step RK4 of p'' = (0,0,-g) - k|v|v + b x v over ``duration`` (s, may be negative),
+    in the fewest equal steps of at most ``step``. Returns (p, v) as tuples."""
     n = _n_steps(duration, step)
-    h = duration / n
+    return _rk4_steps(p, v, duration / n, n, k, g, b)
+
+
+def _rk4_steps(p, v, h: float, n: int, k: float, g: float, b: tuple, nodes: list | None = None):
+    """n RK4 steps of h (s) of ``_rk4_ball``'s ODE; ``nodes``: a list the (p, v) after each step
+    is appended to. Plain floats: for a 6-state ODE this beats numpy's per-call overhead.
+    Returns (p, v) as tuples."""
     h2, h6 = 0.5 * h, h / 6.0
     px, py, pz = p
     vx, vy, vz = v
     bx, by, bz = b
+    nk, ng = -k, -g  # -k s v_x is (-k s) v_x, and -g - k s v_z is -g + (-k s) v_z, to the bit
     sqrt = math.sqrt
     for _ in range(n):
-        s = sqrt(vx * vx + vy * vy + vz * vz)
-        a1x = -k * s * vx + by * vz - bz * vy
-        a1y = -k * s * vy + bz * vx - bx * vz
-        a1z = -g - k * s * vz + bx * vy - by * vx
+        ks = nk * sqrt(vx * vx + vy * vy + vz * vz)
+        a1x = ks * vx + by * vz - bz * vy
+        a1y = ks * vy + bz * vx - bx * vz
+        a1z = ng + ks * vz + bx * vy - by * vx
         ux, uy, uz = vx + h2 * a1x, vy + h2 * a1y, vz + h2 * a1z
-        s = sqrt(ux * ux + uy * uy + uz * uz)
-        a2x = -k * s * ux + by * uz - bz * uy
-        a2y = -k * s * uy + bz * ux - bx * uz
-        a2z = -g - k * s * uz + bx * uy - by * ux
+        ks = nk * sqrt(ux * ux + uy * uy + uz * uz)
+        a2x = ks * ux + by * uz - bz * uy
+        a2y = ks * uy + bz * ux - bx * uz
+        a2z = ng + ks * uz + bx * uy - by * ux
         wx, wy, wz = vx + h2 * a2x, vy + h2 * a2y, vz + h2 * a2z
-        s = sqrt(wx * wx + wy * wy + wz * wz)
-        a3x = -k * s * wx + by * wz - bz * wy
-        a3y = -k * s * wy + bz * wx - bx * wz
-        a3z = -g - k * s * wz + bx * wy - by * wx
+        ks = nk * sqrt(wx * wx + wy * wy + wz * wz)
+        a3x = ks * wx + by * wz - bz * wy
+        a3y = ks * wy + bz * wx - bx * wz
+        a3z = ng + ks * wz + bx * wy - by * wx
         qx, qy, qz = vx + h * a3x, vy + h * a3y, vz + h * a3z
-        s = sqrt(qx * qx + qy * qy + qz * qz)
-        a4x = -k * s * qx + by * qz - bz * qy
-        a4y = -k * s * qy + bz * qx - bx * qz
-        a4z = -g - k * s * qz + bx * qy - by * qx
+        ks = nk * sqrt(qx * qx + qy * qy + qz * qz)
+        a4x = ks * qx + by * qz - bz * qy
+        a4y = ks * qy + bz * qx - bx * qz
+        a4z = ng + ks * qz + bx * qy - by * qx
         # position stages: k1 = v, k2 = u, k3 = w, k4 = q
         px += h6 * (vx + 2.0 * (ux + wx) + qx)
         py += h6 * (vy + 2.0 * (uy + wy) + qy)
@@ -106,6 +110,8 @@ def _rk4_ball(p, v, duration: float, step: float, k: float, g: float, b: tuple =
         vx += h6 * (a1x + 2.0 * (a2x + a3x) + a4x)
         vy += h6 * (a1y + 2.0 * (a2y + a3y) + a4y)
         vz += h6 * (a1z + 2.0 * (a2z + a3z) + a4z)
+        if nodes is not None:
+            nodes.append(((px, py, pz), (vx, vy, vz)))
     return (px, py, pz), (vx, vy, vz)
 
 
@@ -435,9 +441,8 @@ class DragFit:
         nodes = self._ahead
         if not nodes:
             nodes.append(self._state_last())
-        k, b, h, g = self.k, tuple(self.lift), self.step, self.gravity
-        while len(nodes) <= i:
-            nodes.append(_rk4_ball(*nodes[-1], h, h, k, g, b))
+        if len(nodes) <= i:  # one step of ``step`` per node (as _rk4_ball(..., step, step, ...))
+            _rk4_steps(*nodes[-1], self.step, i + 1 - len(nodes), self.k, self.gravity, tuple(self.lift), nodes)
         return nodes[i]
 
     def update(self, t: float, p_wam: np.ndarray, information: np.ndarray | None = None) -> None:
