@@ -261,3 +261,13 @@ def test_feg_params_validation():
         fd.FegParams(**{**good, "J2": [[1, 0.1, 0], [0, 1, 0], [0, 0, 1]]})
     with pytest.raises(ValueError, match="viscous"):
         fd.FegParams(**good, viscous=[0.1, -0.1])
+
+
+def test_regressor_into_a_buffer_overwrites_all_of_it():
+    rng = np.random.default_rng(7)
+    buf = np.full((2, fd.N_PARAMS), np.nan)
+    for eps in (0.0, 0.05):
+        for _ in range(50):
+            args = [rng.normal(0, 1, 2) for _ in range(4)]
+            Y = fd.regressor(*args, coulomb_eps=eps, out=buf)
+            assert Y is buf and Y.tobytes() == fd.regressor(*args, coulomb_eps=eps).tobytes()

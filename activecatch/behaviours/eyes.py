@@ -331,9 +331,10 @@ class EyeSystem:
                 # feed-forward (same arithmetic as ctrl.adapt + fd.regressor), in
                 # plain floats per joint: a third of the cost of (2,) arrays
                 x = np.array((s.q, s.qd, q_d, qd_d, qdd_d), dtype=float)
-                if x.shape != (5, 2) or not all(map(math.isfinite, x.ravel().tolist())):
+                v = x.ravel().tolist()
+                if x.shape != (5, 2) or not all(map(math.isfinite, v)):
                     raise ValueError(f"camera {cam.index}: non-finite eye state or set point")
-                q, qd, (r1, r2), (w1, w2), (a1, a2) = x.tolist()
+                q, qd, (r1, r2), (w1, w2), (a1, a2) = v[0:2], v[2:4], v[4:6], v[6:8], v[8:10]
                 lam = ctrl.lam
                 e1, e2, ed1, ed2 = q[0] - r1, q[1] - r2, qd[0] - w1, qd[1] - w2  # q~, q~'
                 qd_r, qdd_r = (w1 - lam * e1, w2 - lam * e2), (a1 - lam * ed1, a2 - lam * ed2)

@@ -134,7 +134,7 @@ class EyeHistory:
         if not all(map(math.isfinite, q.tolist())):  # cheaper than np.isfinite for a few joints
             raise ValueError("q_eye must be finite")
         if self._written:
-            t_last = float(self._t[(self._written - 1) % self.capacity])
+            t_last = self._t_last  # a float: cheaper than reading the buffer back
             if t < t_last:
                 raise ValueError(f"eye samples must be in time order: t={t} < last t={t_last}")
             if t == t_last:
@@ -148,6 +148,7 @@ class EyeHistory:
         self._t[i + self.capacity] = t
         self._q[i] = q
         self._q[i + self.capacity] = q
+        self._t_last = t
         self._written += 1
 
     def at(self, t: float) -> np.ndarray | None:
