@@ -494,3 +494,89 @@ def test_radial_field_pushes_away_from_the_base():
     p, v, _ = post.sample(0.4)
     assert np.hypot(p[0], p[1]) < prm.radial_field_radius
     assert post.field_acceleration(p, v)[:2] @ p[:2] > 0.0  # outward
+
+
+class _PostCatchPathArrays(PostCatchPath):
+    """The braking phase as it was written on numpy arrays, the reference for the float form."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._p, self._v = self._p0.copy(), self._v0.copy()
+
+    def field_acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Software force fields of 4.7 at desired state (p, v)."""
+        prm = self.params
+        a = np.zeros(3)
+        z_field = prm.floor_z + prm.floor_field_height
+        if p[2] < z_field:
+            a[2] += prm.floor_stiffness * (z_field - p[2]) - prm.floor_damping * min(v[2], 0.0)
+        r = math.hypot(p[0], p[1])
+        if r < prm.radial_field_radius:
+            if r > 1e-9:
+                n = np.array([p[0], p[1], 0.0]) / r
+            else:  # on the axis: push back the way it came, else along +x
+                s = math.hypot(v[0], v[1])
+                n = np.array([-v[0], -v[1], 0.0]) / s if s > 1e-9 else np.array([1.0, 0.0, 0.0])
+            v_r = float(v @ n)
+            a += n * (prm.radial_stiffness * (prm.radial_field_radius - r) - prm.radial_damping * min(v_r, 0.0))
+        return a
+
+    def _acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        prm = self.params
+        speed = float(np.sqrt(v @ v))
+        # Clip the fields first so that the brake still acts on a hand that
+        # the floor field pushes back up (no bounce through the field).
+        a = clamp_acceleration(self.field_acceleration(p, v), prm.accel_limit)
+        if speed > 0.0:
+            # Never brake past rest within one step (no reversal, no chatter).
+            a -= v / speed * min(prm.brake, speed / prm.dt)
+        return clamp_acceleration(a, prm.accel_limit)
+
+    def _step(self, p, v, h):
+        a = self._acceleration(p, v)
+        v_new = v + a * h
+        return p + v_new * h, v_new, a
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity, acceleration at time t >= t_catch."""
+        if not np.isfinite(t):
+            raise ValueError("t must be finite")
+        if t <= self.t_match_end:
+            p, v = self._matched(t)
+            return p, v, self._ball_acceleration(t)
+        h = self.params.dt
+        k_target = int(math.floor((t - self.t_match_end) / h + 1e-9))
+        if k_target < self._k:  # going back in time: restart the integration
+            self._k, self._p, self._v = 0, self._p0.copy(), self._v0.copy()
+        while self._k < k_target:
+            self._p, self._v, _ = self._step(self._p, self._v, h)
+            self._k += 1
+        rest = (t - self.t_match_end) - self._k * h
+        if rest > 1e-12:
+            return self._step(self._p, self._v, rest)
+        return self._p.copy(), self._v.copy(), self._acceleration(self._p, self._v)
+
+
+def test_braking_on_floats_gives_the_bits_of_the_array_form():
+    """PostCatchPath's braking phase (fields, brake, clipping) on float triples against the
+    numpy form it replaced, over random catches near the floor and the base axis, sampled
+    forward, backward and between steps; and field_acceleration at random states."""
+    rng = np.random.default_rng(2)
+    prm = PostCatchParams()
+    for _ in range(20):
+        C = np.column_stack((rng.uniform(-0.5, 0.5, 3) - [0.0, 0.0, 4.905], rng.uniform(-3.0, 3.0, 3),
+                             rng.uniform(-0.6, 0.6, 3) - [0.0, 0.0, 0.5]))
+        path = ball_path_from_constants(C, 0.0)
+        t_c = float(rng.uniform(0.0, 0.2))
+        hand = (rng.uniform(-0.5, 0.5, 3), rng.uniform(-2.0, 2.0, 3))
+        for kw in ({}, {"hand_state": hand}):
+            new, ref = PostCatchPath(path, t_c, prm, **kw), _PostCatchPathArrays(path, t_c, prm, **kw)
+            ts = t_c + np.concatenate((np.sort(rng.uniform(0.0, 0.8, 30)), rng.uniform(0.0, 0.8, 10)))
+            for t in ts:
+                for a, b in zip(new.sample(float(t)), ref.sample(float(t))):
+                    assert np.asarray(a).tobytes() == np.asarray(b).tobytes()
+    post = PostCatchPath(ball_path_from_constants(np.zeros((3, 3)), 0.0), 0.0, prm)
+    for _ in range(500):
+        p = rng.uniform(-0.4, 0.4, 3) * rng.choice([1.0, 1e-10], 3) - [0.0, 0.0, 0.7]
+        v = rng.uniform(-2.0, 2.0, 3) * rng.choice([1.0, 1e-10, 0.0], 3)
+        assert post.field_acceleration(p, v).tobytes() == _PostCatchPathArrays.field_acceleration(post, p, v).tobytes()

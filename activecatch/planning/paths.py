@@ -483,8 +483,8 @@ class PostCatchPath:
         self._p0 = finite_vector(p, 3, "predicted position")
         self._v0 = finite_vector(v, 3, "predicted velocity")
         self._k = 0  # integration steps done
-        self._p = self._p0.copy()
-        self._v = self._v0.copy()
+        self._start = (tuple(self._p0.tolist()), tuple(self._v0.tolist()))
+        self._p, self._v = self._start  # the state after _k steps, float triples
 
     def _matched(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         p, v = self.path.predict(t)
@@ -503,37 +503,49 @@ class PostCatchPath:
 
     def field_acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Software force fields of 4.7 at desired state (p, v)."""
+        return np.array(self._fields(tuple(map(float, p)), tuple(map(float, v))))
+
+    # The braking phase runs on float triples: a few hundred 3-vector steps per path, where
+    # numpy's per-call overhead is most of the cost. Each operation is the one the array form
+    # made, element by element (the dot products left to right), so the bits are the same.
+    def _fields(self, p: tuple, v: tuple) -> tuple:
         prm = self.params
-        a = np.zeros(3)
+        px, py, pz = p
+        vx, vy, vz = v
+        ax = ay = az = 0.0
         z_field = prm.floor_z + prm.floor_field_height
-        if p[2] < z_field:
-            a[2] += prm.floor_stiffness * (z_field - p[2]) - prm.floor_damping * min(v[2], 0.0)
-        r = math.hypot(p[0], p[1])
+        if pz < z_field:
+            az += prm.floor_stiffness * (z_field - pz) - prm.floor_damping * min(vz, 0.0)
+        r = math.hypot(px, py)
         if r < prm.radial_field_radius:
             if r > 1e-9:
-                n = np.array([p[0], p[1], 0.0]) / r
+                nx, ny, nz = px / r, py / r, 0.0 / r
             else:  # on the axis: push back the way it came, else along +x
-                s = math.hypot(v[0], v[1])
-                n = np.array([-v[0], -v[1], 0.0]) / s if s > 1e-9 else np.array([1.0, 0.0, 0.0])
-            v_r = float(v @ n)
-            a += n * (prm.radial_stiffness * (prm.radial_field_radius - r) - prm.radial_damping * min(v_r, 0.0))
-        return a
+                s = math.hypot(vx, vy)
+                nx, ny, nz = (-vx / s, -vy / s, 0.0 / s) if s > 1e-9 else (1.0, 0.0, 0.0)
+            v_r = vx * nx + vy * ny + vz * nz
+            c = prm.radial_stiffness * (prm.radial_field_radius - r) - prm.radial_damping * min(v_r, 0.0)
+            ax, ay, az = ax + nx * c, ay + ny * c, az + nz * c
+        return ax, ay, az
 
-    def _acceleration(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def _acceleration(self, p: tuple, v: tuple) -> tuple:
         prm = self.params
-        speed = float(np.sqrt(v @ v))
+        lim = prm.accel_limit
+        vx, vy, vz = v
+        speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         # Clip the fields first so that the brake still acts on a hand that
         # the floor field pushes back up (no bounce through the field).
-        a = clamp_acceleration(self.field_acceleration(p, v), prm.accel_limit)
+        ax, ay, az = (min(max(x, -lim), lim) for x in self._fields(p, v))
         if speed > 0.0:
             # Never brake past rest within one step (no reversal, no chatter).
-            a -= v / speed * min(prm.brake, speed / prm.dt)
-        return clamp_acceleration(a, prm.accel_limit)
+            m = min(prm.brake, speed / prm.dt)
+            ax, ay, az = ax - vx / speed * m, ay - vy / speed * m, az - vz / speed * m
+        return min(max(ax, -lim), lim), min(max(ay, -lim), lim), min(max(az, -lim), lim)
 
-    def _step(self, p, v, h):
+    def _step(self, p: tuple, v: tuple, h: float) -> tuple:
         a = self._acceleration(p, v)
-        v_new = v + a * h
-        return p + v_new * h, v_new, a
+        v_new = (v[0] + a[0] * h, v[1] + a[1] * h, v[2] + a[2] * h)
+        return (p[0] + v_new[0] * h, p[1] + v_new[1] * h, p[2] + v_new[2] * h), v_new, a
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired position, velocity, acceleration at time t >= t_catch."""
@@ -545,14 +557,17 @@ class PostCatchPath:
         h = self.params.dt
         k_target = int(math.floor((t - self.t_match_end) / h + 1e-9))
         if k_target < self._k:  # going back in time: restart the integration
-            self._k, self._p, self._v = 0, self._p0.copy(), self._v0.copy()
+            self._k, (self._p, self._v) = 0, self._start
+        p, v = self._p, self._v
         while self._k < k_target:
-            self._p, self._v, _ = self._step(self._p, self._v, h)
+            p, v, _ = self._step(p, v, h)
             self._k += 1
+        self._p, self._v = p, v
         rest = (t - self.t_match_end) - self._k * h
         if rest > 1e-12:
-            return self._step(self._p, self._v, rest)
-        return self._p.copy(), self._v.copy(), self._acceleration(self._p, self._v)
+            p, v, a = self._step(p, v, rest)
+            return np.array(p), np.array(v), np.array(a)
+        return np.array(p), np.array(v), np.array(self._acceleration(p, v))
 
 
 def post_catch_lowest_z(ball_path: BallPath, t_catch: float, p_hand, v_hand, params: PostCatchParams | None = None,
