@@ -38,6 +38,7 @@ point drifts a few millimetres into that margin as the fit converges.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -246,7 +247,7 @@ class CatchPointPlanner:
         v = np.asarray(v, dtype=float)
         if p.shape != (3,) or v.shape != (3,):
             raise ValueError("path.predict must return two 3-vectors")
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        if not all(map(math.isfinite, p.tolist() + v.tolist())):  # (np.isfinite's dispatch: 4x the cost)
             return None
         return p, v
 
