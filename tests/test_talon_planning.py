@@ -123,3 +123,18 @@ def test_close_command_timing():
     assert should_close(9.9, 10.0)
     with pytest.raises(ValueError):
         close_command_time(10.0, close_lead=-0.1)
+
+
+def test_kept_hand_frame_velocity_is_the_fresh_one():
+    """velocity_in_hand_frame keeps its last answer: asked again (or after another q or v) it
+    gives the bits of R^T v from endpoint_pose, in an array of the caller's own."""
+    from activecatch.kinematics.wam import endpoint_pose
+    from activecatch.planning import talon
+
+    rng = np.random.default_rng(4)
+    qs, vs = rng.uniform(-1.5, 1.5, (3, 4)), rng.normal(size=(3, 3))
+    for i, j in rng.integers(0, 3, (30, 2)):
+        out = velocity_in_hand_frame(qs[i], vs[j])
+        assert out.tobytes() == (endpoint_pose(qs[i])[1].T @ vs[j]).tobytes()
+        out[:] = np.nan  # the caller's own array
+    assert np.isfinite(talon._LAST_V_EE[1]).all()

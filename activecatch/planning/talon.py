@@ -38,11 +38,23 @@ def fold_half_turn(theta: float) -> float:
 
 def velocity_in_hand_frame(q_wam, v_wam) -> np.ndarray:
     """B.13: the catch velocity in WAM frame 4 (the end-effector frame),
-    v_ee = R_wam_ee^T v_wam."""
+    v_ee = R_wam_ee^T v_wam. The last answer is kept: the catcher asks at 200 Hz
+    for a catch posture and velocity that change only with a new plan."""
+    global _LAST_V_EE
     q = finite_vector(q_wam, 4, "q_wam")
     v = finite_vector(v_wam, 3, "v_wam")
+    key = q.tobytes() + v.tobytes()
+    last = _LAST_V_EE
+    if last[0] == key:
+        return last[1].copy()
     _, R_wam_ee = endpoint_pose(q)
-    return R_wam_ee.T @ v
+    v_ee = R_wam_ee.T @ v
+    _LAST_V_EE = (key, v_ee.copy())
+    return v_ee
+
+
+#: (q and v's bytes, v_ee) of the last ``velocity_in_hand_frame``
+_LAST_V_EE: tuple = (None, None)
 
 
 def forearm_angle(q_wam, v_wam, *, min_projected_speed: float = 1e-3, fallback: float = 0.0) -> float:
