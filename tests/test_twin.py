@@ -83,3 +83,11 @@ def test_command_servo_rejects_non_finite_and_misshapen_input(twin, bad):
     args[bad] = np.zeros(2)
     with pytest.raises(ValueError, match="expected 3"):
         dev.command_servo(args["q_d"], args["qd_d"], 1.0, 0.1, args["ff"])
+
+
+def test_servo_lists_rejects_the_wrong_number_of_joints(twin):
+    dev = twin.gimbals[0]
+    gains = ((1.0, 1.0), (0.1, 0.1))
+    for args in (([0.0], [0.0, 0.0], None), ([0.0, 0.0], [0.0, 0.0, 0.0], None), ([0.0, 0.0], [0.0, 0.0], [1.0])):
+        with pytest.raises(ValueError, match="expected 2"):
+            dev.servo_lists(args[0], args[1], gains, args[2])

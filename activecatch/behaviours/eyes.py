@@ -355,14 +355,17 @@ def aim_path_in_joint_space(path_wam: Callable[[float], tuple[np.ndarray, np.nda
     positions through eqs. 3.23-3.25, velocities and accelerations through the
     inverse Jacobians of A.3. Returns fn(t) -> (q, qd, qdd) or raises on invalid geometry."""
 
+    RT = np.asarray(R_wam_feg).T
+
     def fn(t: float):
         p_wam, v_wam = path_wam(t)
         eps = 1e-3
         p2, v2 = path_wam(t + eps)
         a_wam = (v2 - v_wam) / eps
-        p_feg = R_wam_feg.T @ (p_wam - p_wam_feg)
-        v_feg = R_wam_feg.T @ v_wam
-        a_feg = R_wam_feg.T @ a_wam
+        # np.dot: the BLAS product of ``@`` (bit for bit) without matmul's dispatch
+        p_feg = np.dot(RT, p_wam - p_wam_feg)
+        v_feg = np.dot(RT, v_wam)
+        a_feg = np.dot(RT, a_wam)
         m = stereo.joint_motion(p_feg, v_feg, a_feg)
         if not m.valid:
             raise ValueError(m.reason)

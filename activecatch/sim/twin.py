@@ -94,6 +94,10 @@ class TwinJointDevice:
         # MjData's arrays are views of buffers fixed for the data's life: look them up once
         self._qpos_all = twin.data.qpos
         self._ctrl_all = twin.data.ctrl
+        # the servo's ctrl entries one by one: two item writes cost half a slice write from a list
+        self._ctrl_i = tuple(np.atleast_1d(np.asarray(ctrl_idx)).tolist())
+        self._servo_i = None if servo_p_idx is None else tuple(
+            zip(np.atleast_1d(np.asarray(servo_p_idx)).tolist(), np.atleast_1d(np.asarray(servo_d_idx)).tolist()))
         self.reset_sensors()
 
     def _quantise(self, q: np.ndarray) -> np.ndarray:
@@ -173,20 +177,25 @@ class TwinJointDevice:
         floats (wrappers such as ``ErroneousGimbal`` keep theirs converted)."""
         if self._servo_p is None:
             raise ValueError(f"{self.joint_names} have no low-level servo; use command()")
+        n = self._n
+        if len(q_d) != n or len(qd_d) != n or (tau_ff is not None and len(tau_ff) != n):
+            raise ValueError(f"expected {n} set points, rates and torques for {self.joint_names}")
         if not all(map(math.isfinite, q_d + qd_d)):  # e.g. a wrapper's scaling overflowed
             raise ValueError(f"non-finite set points for {self.joint_names}")
+        if tau_ff is not None and not all(map(math.isfinite, tau_ff)):
+            raise ValueError(f"non-finite torques for {self.joint_names}")
         if gains != self._servo_gains:
             self._apply_servo_gains(gains)
         ctrl = self._ctrl_all
-        ctrl[self._servo_p] = q_d
-        ctrl[self._servo_d] = qd_d
+        for (ip, iv), x, xd in zip(self._servo_i, q_d, qd_d):
+            ctrl[ip] = x
+            ctrl[iv] = xd
         if tau_ff is None:
             ctrl[self._ctrl] = 0.0
         else:
-            if not all(map(math.isfinite, tau_ff)):
-                raise ValueError(f"non-finite torques for {self.joint_names}")
             # clip(tau, -limit, limit) per joint, in np.minimum(np.maximum(...))'s order
-            ctrl[self._ctrl] = [min(max(x, -m), m) for x, m in zip(tau_ff, self._lim)]
+            for i, x, m in zip(self._ctrl_i, tau_ff, self._lim):
+                ctrl[i] = min(max(x, -m), m)
 
     # ground truth for experiments and tests (not for the control stack)
     def true_q(self) -> np.ndarray:
