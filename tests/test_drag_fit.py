@@ -411,17 +411,20 @@ def _rk4_ball_reference(p, v, duration: float, step: float, k: float, g: float, 
 
 
 def test_rk4_steps_give_the_bits_of_the_reference_rk4():
-    """_rk4_ball (any span, with and without lift) and _rk4_steps' kept nodes (a step per node)
-    against the RK4 written out as before."""
+    """_rk4_ball (any span, with and without lift, k = 0, zero velocity components) and
+    _rk4_steps' kept nodes (a step per node) against the RK4 written out as before."""
     from activecatch.estimation.drag_fit import _rk4_ball, _rk4_steps
 
     def bits(x):  # signed zeros told apart
         return np.array(x, dtype=float).tobytes()
 
     rng = np.random.default_rng(5)
-    for trial in range(300):
-        p, v = tuple(rng.normal(size=3)), tuple(rng.normal(scale=4.0, size=3))
-        b = (0.0, 0.0, 0.0) if trial % 3 == 0 else tuple(rng.normal(scale=0.5, size=3))
+    for trial in range(600):
+        p, v = tuple(rng.normal(size=3)), rng.normal(scale=4.0, size=3)
+        if trial % 7 == 0:  # a velocity component at (signed) zero
+            v[trial % 3] = (0.0, -0.0)[trial % 2]
+        v = tuple(v.tolist())
+        b = (0.0, 0.0, 0.0) if trial % 3 else tuple(rng.normal(scale=0.5, size=3))  # mostly none (the default)
         k, step = float(rng.uniform(0.0, 0.05)) if trial % 5 else 0.0, 0.002
         span = float(rng.uniform(-0.3, 0.3))
         assert bits(_rk4_ball(p, v, span, step, k, G, b)) == bits(_rk4_ball_reference(p, v, span, step, k, G, b))
