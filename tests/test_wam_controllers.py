@@ -417,3 +417,16 @@ def test_kept_endpoint_gives_the_bits_of_a_fresh_evaluation():
     for x, y in zip(wc._endpoint_at(q), wd.endpoint_jacobian_from_frames(wd.frames(q))):
         np.testing.assert_array_equal(x, y)
         assert not x.flags.writeable
+
+
+def test_reference_is_eqs_3_9_3_10_to_the_bit():
+    """reference() forms q~, q~' and lambda q~, lambda q~' two joints' rows at a time: the
+    bits of the equations written one vector at a time."""
+    ctl = wc.WamAdaptiveController(np.zeros(wc.N_PARAMS), lam=23.7)
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        x = wc._state(*rng.normal(size=(5, 4)))
+        e, ed = x[0] - x[2], x[1] - x[3]
+        want = (e, ed, ed + ctl.lam * e, x[3] - ctl.lam * e, x[4] - ctl.lam * ed)
+        for a, b in zip(ctl.reference(x), want):
+            assert a.tobytes() == b.tobytes()

@@ -105,7 +105,7 @@ def _state(q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
         x = None
     if x is None or x.shape != (5, 4):
         raise ValueError("q, qd, q_d, qd_d, qdd_d must each hold the 4 WAM joints")
-    if not np.isfinite(x).all():
+    if not all(map(math.isfinite, x.ravel().tolist())):  # (np.isfinite's dispatch: 3x the cost)
         raise ValueError("non-finite state or desired motion")
     return x
 
@@ -327,8 +327,10 @@ class WamAdaptiveController:
 
     def reference(self, x: np.ndarray):
         """(q~, q~', s, qr', qr'') of eqs. 3.9-3.10 from a (5, 4) state array."""
-        e, ed = x[0] - x[2], x[1] - x[3]
-        return e, ed, ed + self.lam * e, x[3] - self.lam * e, x[4] - self.lam * ed
+        d = x[0:2] - x[2:4]  # q~, q~'
+        ld = self.lam * d
+        r = x[3:5] - ld  # qr' = q_d' - lambda q~, qr'' = q_d'' - lambda q~'
+        return d[0], d[1], d[1] + ld[0], r[0], r[1]
 
     def regressor(self, x: np.ndarray) -> tuple[np.ndarray, tuple]:
         """(Y, reference) at a (5, 4) state array: Y of ``controller_regressor``
@@ -475,7 +477,7 @@ def _position_solve(q_now, p_d: np.ndarray, q: np.ndarray, tol: float, max_iter:
             q = q + J.T @ np.linalg.solve(J @ J.T, e)
         except np.linalg.LinAlgError:
             break
-        if not np.isfinite(q).all():
+        if not all(map(math.isfinite, q.tolist())):
             break
     if ok:
         return q, err, True, (p, J, S)
