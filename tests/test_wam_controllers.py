@@ -430,3 +430,19 @@ def test_reference_is_eqs_3_9_3_10_to_the_bit():
         want = (e, ed, ed + ctl.lam * e, x[3] - ctl.lam * e, x[4] - ctl.lam * ed)
         for a, b in zip(ctl.reference(x), want):
             assert a.tobytes() == b.tobytes()
+
+
+def test_base_columns_gathered_from_the_pass_are_the_full_regressors():
+    """_controller_regressor gathers the base columns from the pass: the bits of the full
+    52-column regressor's base columns, and the payload column."""
+    rng = np.random.default_rng(13)
+    for i in range(40):
+        q, qd, qdr, qddr = rng.uniform(-3.0, 3.0, (4, 4))
+        if i % 4 == 0:
+            qdr[i % 3] = 0.0  # sgn(0) and a zero row
+        mo = wd.link_motion(q, qd, qdr, qddr)
+        for eps in (0.0, 0.05):
+            Y = wc._controller_regressor(mo, qdr, qddr, eps, None)
+            want = np.column_stack((wd.regressor_from_motion(mo, qdr, qddr, eps)[:, wd.BASE.columns],
+                                    wd.payload_column(mo)))
+            assert Y.tobytes() == want.tobytes()

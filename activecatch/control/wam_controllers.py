@@ -156,10 +156,26 @@ def controller_regressor(q, qd, qd_r, qdd_r, gravity=wd.GRAVITY_WAM, coulomb_eps
     return _controller_regressor(mo, np.asarray(qd_r, float), np.asarray(qdd_r, float), coulomb_eps, out)
 
 
+# Where the base columns come from (``wd.BASE.columns`` is sorted): the full regressor's
+# inertial column 10 i + k is Yl[i, :, k] of ``wd.regressor_from_motion``, and its joint
+# column 40 + 4 b + j holds (qr'', qr', sgn qr')[b] of joint j in row j, zeros elsewhere.
+_COLS = wd.BASE.columns
+_N_LINK_BASE = int(np.count_nonzero(_COLS < wd.ARMATURE0))
+_LINK_I, _LINK_K = np.divmod(_COLS[:_N_LINK_BASE], wd.N_LINK)
+_JOINT_SRC = _COLS[_N_LINK_BASE:] - wd.ARMATURE0
+_JOINT_ROW = _JOINT_SRC % wd.N_JOINTS
+_JOINT_DST = np.arange(len(_JOINT_SRC))
+
+
 def _controller_regressor(mo, qd_r, qdd_r, coulomb_eps, out) -> np.ndarray:
-    Yfull = wd.regressor_from_motion(mo, qd_r, qdd_r, coulomb_eps, None)
+    """Y = (Y_full[:, BASE.columns], payload column), gathered straight from the pass: the
+    values of ``wd.regressor_from_motion``'s columns without building all 52."""
     Y = np.empty((4, N_PARAMS)) if out is None else out
-    Y[:, :PAYLOAD] = Yfull[:, wd.BASE.columns]
+    Yl = mo.Jb @ wd.link_regressor(mo)  # (link, joint, 10)
+    Y[:, :_N_LINK_BASE] = Yl[_LINK_I, :, _LINK_K].T
+    Yj = Y[:, _N_LINK_BASE:PAYLOAD]
+    Yj[...] = 0.0
+    Yj[_JOINT_ROW, _JOINT_DST] = np.concatenate((qdd_r, qd_r, wd._signum(qd_r, coulomb_eps)))[_JOINT_SRC]
     Y[:, PAYLOAD] = wd.payload_column(mo)
     return Y
 
