@@ -83,8 +83,6 @@ def _rk4_steps(p, v, h: float, n: int, k: float, g: float, b: tuple, nodes: list
     bx, by, bz = b
     nk, ng = -k, -g  # -k s v_x is (-k s) v_x, and -g - k s v_z is -g + (-k s) v_z, to the bit
     sqrt = math.sqrt
-    if bx == 0.0 and by == 0.0 and bz == 0.0 and vx != 0.0 and vy != 0.0 and vz != 0.0:
-        return _rk4_steps_no_lift(px, py, pz, vx, vy, vz, h, n, nk, ng, nodes)
     for _ in range(n):
         ks = nk * sqrt(vx * vx + vy * vy + vz * vz)
         a1x = ks * vx + by * vz - bz * vy
@@ -106,36 +104,6 @@ def _rk4_steps(p, v, h: float, n: int, k: float, g: float, b: tuple, nodes: list
         a4y = ks * qy + bz * qx - bx * qz
         a4z = ng + ks * qz + bx * qy - by * qx
         # position stages: k1 = v, k2 = u, k3 = w, k4 = q
-        px += h6 * (vx + 2.0 * (ux + wx) + qx)
-        py += h6 * (vy + 2.0 * (uy + wy) + qy)
-        pz += h6 * (vz + 2.0 * (uz + wz) + qz)
-        vx += h6 * (a1x + 2.0 * (a2x + a3x) + a4x)
-        vy += h6 * (a1y + 2.0 * (a2y + a3y) + a4y)
-        vz += h6 * (a1z + 2.0 * (a2z + a3z) + a4z)
-        if nodes is not None:
-            nodes.append(((px, py, pz), (vx, vy, vz)))
-    return (px, py, pz), (vx, vy, vz)
-
-
-def _rk4_steps_no_lift(px, py, pz, vx, vy, vz, h, n, nk, ng, nodes):
-    """``_rk4_steps`` with b = 0 (no lift estimated, the default): there the b x v terms are
-    signed zeros, which leave every sum unchanged as long as v_x, v_y are not zero (drag
-    only scales them, so they stay off zero; a zero v_z only meets terms that are added to
-    -g or to drag terms of v_x, v_y). The same bits, a third fewer operations."""
-    h2, h6 = 0.5 * h, h / 6.0
-    sqrt = math.sqrt
-    for _ in range(n):
-        ks = nk * sqrt(vx * vx + vy * vy + vz * vz)
-        a1x, a1y, a1z = ks * vx, ks * vy, ng + ks * vz
-        ux, uy, uz = vx + h2 * a1x, vy + h2 * a1y, vz + h2 * a1z
-        ks = nk * sqrt(ux * ux + uy * uy + uz * uz)
-        a2x, a2y, a2z = ks * ux, ks * uy, ng + ks * uz
-        wx, wy, wz = vx + h2 * a2x, vy + h2 * a2y, vz + h2 * a2z
-        ks = nk * sqrt(wx * wx + wy * wy + wz * wz)
-        a3x, a3y, a3z = ks * wx, ks * wy, ng + ks * wz
-        qx, qy, qz = vx + h * a3x, vy + h * a3y, vz + h * a3z
-        ks = nk * sqrt(qx * qx + qy * qy + qz * qz)
-        a4x, a4y, a4z = ks * qx, ks * qy, ng + ks * qz
         px += h6 * (vx + 2.0 * (ux + wx) + qx)
         py += h6 * (vy + 2.0 * (uy + wy) + qy)
         pz += h6 * (vz + 2.0 * (uz + wz) + qz)
