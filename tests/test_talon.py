@@ -166,3 +166,13 @@ def test_device_servo_slew_in_floats_is_the_array_arithmetic_bit_for_bit():
         got_q, got_rate = hand.calls[-1]
         assert servo._set.tobytes() == ref.tobytes()
         assert got_q.tobytes() == q_d.tobytes() and got_rate.tobytes() == rate.tobytes()
+
+
+def test_scalar_clip_is_np_clip_bit_for_bit():
+    from activecatch.control.talon_servo import _clip
+
+    rng = np.random.default_rng(9)
+    xs = np.concatenate([rng.normal(0, 2, 2000), [0.0, -0.0, 1.0, -1.0, 1.5, -1.5]])
+    for lo, hi in ((-1.0, 1.0), (-0.0, 0.0), (0.0, 0.0), (-0.5, -0.5)):
+        got = np.array([_clip(x, lo, hi) for x in xs.tolist()])
+        assert got.tobytes() == np.clip(xs, lo, hi).tobytes()

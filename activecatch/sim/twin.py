@@ -193,9 +193,11 @@ class TwinJointDevice:
         if tau_ff is None:
             ctrl[self._ctrl] = 0.0
         else:
-            # clip(tau, -limit, limit) per joint, in np.minimum(np.maximum(...))'s order
+            # clip(tau, -limit, limit) per joint as np.minimum(np.maximum(...)) picks
+            # (x unless past a limit); comparisons: a tenth of builtin min/max's cost
             for i, x, m in zip(self._ctrl_i, tau_ff, self._lim):
-                ctrl[i] = min(max(x, -m), m)
+                x = -m if x < -m else x
+                ctrl[i] = m if x > m else x
 
     # ground truth for experiments and tests (not for the control stack)
     def true_q(self) -> np.ndarray:
