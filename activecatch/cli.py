@@ -168,7 +168,8 @@ def _main(argv: list[str] | None) -> int:
         with _backend_errors(args):
             summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out, **backend)
         print(json.dumps({k: summary[k] for k in (
-            "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "longest_catch_run",
+            "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "misses_by_contact",
+            "longest_catch_run",
             "sim_per_wall")}, indent=2))
         rep = summary["repeatability"]
         if rep["success_rate"] is not None:

@@ -88,6 +88,7 @@ def test_summary_is_consistent_with_the_lines(two_campaigns):
     assert on_disk["caught"] == caught and on_disk["success_rate"] == caught / 4
     assert tuple(on_disk["ci95"]) == pytest.approx(wilson_interval(caught, 4))
     assert sum(on_disk["misses_by_mode"].values()) == 4 - caught
+    assert sum(on_disk["misses_by_contact"].values()) == 4 - caught and "unknown" not in on_disk["misses_by_contact"]
     assert set(MISS_MODES) <= set(on_disk["misses_by_mode"])
     for r in rows:
         if not r["caught"]:
@@ -105,6 +106,29 @@ def test_a_toss_seed_replays_its_line(two_campaigns):
     # replayed alone, as toss 0 of nothing: the same line but for the index (a raising toss raises again)
     replay = json.loads(json.dumps(campaign._run_one(catch_worker, 0, row["toss_seed"], "thesis")))
     assert {**row, "index": 0} == replay
+
+
+def test_misses_are_counted_by_where_the_ball_met_the_hand():
+    def contact(between):
+        return {"after_release_s": 0.5, "after_catch_time_s": -0.01, "part": "talon_finger1_proximal",
+                "relative_speed_m_s": 2.0, "between_fingers": between}
+
+    lines = [
+        {"caught": True, "failure_mode": None, "first_hand_contact": contact(True)},
+        {"caught": False, "failure_mode": "passed through the fingers", "first_hand_contact": contact(True)},
+        {"caught": False, "failure_mode": "passed through the fingers", "first_hand_contact": None},
+        {"caught": False, "failure_mode": "hit the hand", "first_hand_contact": contact(False)},
+        {"caught": False, "failure_mode": "hit the hand", "first_hand_contact": contact(True)},
+        {"caught": False, "failure_mode": "judged uncatchable"},  # written before the contact was kept
+    ]
+    assert [campaign.miss_contact(r) for r in lines[1:]] == [
+        "between the fingers", "never touched", "outside the fingers", "between the fingers", "unknown"]
+    by_mode, by_contact = campaign.misses_by_mode(lines, MISS_MODES, campaign.CONTACTS)
+    assert by_mode == {"hit the hand": 2, "passed through the fingers": 2, "out of reach": 0,
+                       "judged uncatchable": 1, "lost by the eyes": 0}
+    assert by_contact == {"between the fingers": 2, "outside the fingers": 1, "never touched": 1, "unknown": 1}
+    s = campaign.summarise_results(lines)
+    assert s["misses_by_mode"] == by_mode and s["misses_by_contact"] == by_contact
 
 
 def test_a_raising_toss_is_recorded_not_fatal(tmp_path, monkeypatch):

@@ -180,3 +180,58 @@ def test_replans_from_a_bang_bang_path_keep_its_shape():
     kept = simulate_catch(3245549629, "improved", record=False)
     assert [shape for _, shape, _ in kept.log.paths] == ["bang_bang"] * len(kept.log.paths)
     assert min(alpha for _, _, alpha in kept.log.paths) > 0.5 and kept.caught
+
+
+def test_first_hand_contact_names_the_part_the_side_and_the_speed_relative_to_it():
+    """The contact kept with every toss (5.2: "impacted the end effector or ... passed through the closing
+    fingers"): the ball put against a finger, moving at 1.5 m/s with the hand at rest, is reported on that
+    finger at that relative speed, between the fingers from the inner side and outside from the back;
+    away from the hand it touches nothing."""
+    import mujoco
+
+    from activecatch.experiments.catch import _first_contact, _geom_ids
+    from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
+
+    twin = Twin()
+    m, d, ix = twin.model, twin.data, twin.ix
+    hand = _geom_ids(m, "talon_") | _geom_ids(m, "wam_link")
+    radius = m.geom_size[ix.ball_geom][0]
+
+    def touch(geom: str, along_local: tuple[float, float, float]):
+        twin.reset(WAM_HOME, TALON_OPEN)
+        mujoco.mj_forward(m, d)
+        g = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
+        R, half = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+        # the ball's centre 1 mm inside its radius from the face the direction points out of
+        offset = np.asarray(along_local) * (np.abs(along_local) @ half + radius - 0.001)
+        d.qpos[ix.ball_qpos : ix.ball_qpos + 3] = d.geom_xpos[g] + R @ offset
+        d.qvel[:] = 0.0
+        d.qvel[ix.ball_qvel : ix.ball_qvel + 3] = (0.0, 1.5, 0.0)
+        mujoco.mj_forward(m, d)
+        return _first_contact(twin, hand, 1.25)
+
+    twin.reset(WAM_HOME, TALON_OPEN)
+    mujoco.mj_forward(m, d)
+    assert _first_contact(twin, hand, 0.0) is None  # the ball starts in the thrower's hand
+    inner = touch("talon_finger1_proximal", (-1.0, 0.0, 0.0))  # finger1 sits on the palm's +x: in is -x
+    assert inner is not None and inner.t == 1.25 and inner.part == "talon_finger1_proximal"
+    assert inner.relative_speed == pytest.approx(1.5, abs=1e-9) and inner.between_fingers
+    back = touch("talon_finger2_tip", (-1.0, 0.0, 0.0))  # finger2 mirrors it: its back is -x
+    assert back is not None and back.part == "talon_finger2_tip" and not back.between_fingers
+    assert touch("talon_finger2_proximal", (1.0, 0.0, 0.0)).between_fingers
+    below = touch("talon_housing", (1.0, 0.0, 0.0))
+    assert below is not None and below.part == "talon_housing" and not below.between_fingers
+
+
+def test_a_tosss_summary_keeps_its_first_hand_contact_consistent_with_its_mode():
+    rec = simulate_catch(3, "thesis", record=False)
+    s, c = summarise(rec), summarise(rec)["first_hand_contact"]
+    if rec.caught:  # a held ball is between the fingers: it touched them from inside
+        assert c is not None and c["part"].startswith("talon_finger") and c["between_fingers"]
+    if c is not None:
+        assert c["after_release_s"] > 0.0 and c["relative_speed_m_s"] >= 0.0
+        assert c["after_catch_time_s"] == pytest.approx(rec.first_hand_contact.t - rec.log.t_catch)
+    if s["failure_mode"] == "hit the hand":
+        assert c["after_catch_time_s"] < -0.02
+    if s["failure_mode"] == "passed through the fingers":
+        assert c is None or c["after_catch_time_s"] >= -0.02

@@ -52,6 +52,7 @@ def test_only_attempts_in_the_cube_round_the_median_count():
     assert r["success_rate"] == pytest.approx(0.6)
     assert r["ci95"] == pytest.approx(list(wilson_interval(3, 5)))
     assert r["misses_by_mode"] == {"passed through the fingers": 1, "hit the hand": 1}
+    assert r["misses_by_contact"] == {"unknown": 2}  # lines written before the contact was kept
     assert r["longest_catch_run"] == 1  # caught, missed, caught, missed, caught
 
 

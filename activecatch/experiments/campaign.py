@@ -37,7 +37,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager, nullcontext
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -254,17 +254,42 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
 
 
 # ---------------------------------------------------------------- summary
+#: where a missed ball first met the hand (``first_hand_contact`` of a result line)
+CONTACTS = ("between the fingers", "outside the fingers", "never touched")
+
+
+def miss_contact(line: dict) -> str:
+    """Where the missed ball of ``line`` first met the hand: between the fingers (in the
+    hand's mouth), outside them (a finger's back, the housing, the arm: the thesis's
+    "impacted the end effector", 5.2), never, or "unknown" for a line written without it."""
+    if "first_hand_contact" not in line:
+        return "unknown"
+    c = line["first_hand_contact"]
+    if c is None:
+        return "never touched"
+    return "between the fingers" if c["between_fingers"] else "outside the fingers"
+
+
+def misses_by_mode(results: Iterable[dict], modes: Iterable[str] = (), contacts: Iterable[str] = ()) -> tuple[dict, dict]:
+    """The misses among ``results`` counted by failure mode and by where the ball first met
+    the hand (``miss_contact``); every one of ``modes`` and ``contacts`` is listed, at 0 if none."""
+    by_mode, by_contact = {m: 0 for m in modes}, {c: 0 for c in contacts}
+    for r in results:
+        if not r["caught"]:
+            m, c = r.get("failure_mode") or "unknown", miss_contact(r)
+            by_mode[m] = by_mode.get(m, 0) + 1
+            by_contact[c] = by_contact.get(c, 0) + 1
+    return by_mode, by_contact
+
+
 def summarise_results(results: list[dict]) -> dict:
-    """Success rate with its Wilson 95 % interval, misses by mode, longest run of catches."""
+    """Success rate with its Wilson 95 % interval, misses by mode and by where the ball
+    first met the hand, longest run of catches."""
     from activecatch.experiments.catch import MISS_MODES
 
     n = len(results)
     caught = sum(bool(r["caught"]) for r in results)
-    modes = {m: 0 for m in MISS_MODES}
-    for r in results:
-        if not r["caught"]:
-            m = r.get("failure_mode") or "unknown"
-            modes[m] = modes.get(m, 0) + 1
+    modes, contacts = misses_by_mode(results, MISS_MODES, CONTACTS)
     lo, hi = wilson_interval(caught, n)
     return {
         "tosses": n,
@@ -272,6 +297,7 @@ def summarise_results(results: list[dict]) -> dict:
         "success_rate": caught / n,
         "ci95": [lo, hi],
         "misses_by_mode": modes,
+        "misses_by_contact": contacts,
         "errors": sum(r.get("failure_mode") == ERROR_MODE for r in results),
         "longest_catch_run": longest_run(bool(r["caught"]) for r in results),
         "sim_seconds": float(sum(float(r.get("sim_seconds") or 0.0) for r in results)),

@@ -8,7 +8,24 @@ measurements with those errors. It runs the catcher of
 ``behaviours.catching`` until 0.6 s after the close command and judges the
 outcome from the contact physics: a toss is caught when the ball is held
 between the fingers (in contact with both at once) and moves with the hand
-0.5 s after the close command, off the floor. Every miss gets a mode.
+0.5 s after the close command, off the floor. Every miss gets a mode
+(``MISS_MODES``, decided in this order):
+
+* **judged uncatchable**: the planner gave the toss up (4.4), before or after the close;
+* **lost by the eyes**: no close command, and the fit never had its points;
+* **out of reach**: the hand was more than 5 cm from the planned point at the catch time;
+* **hit the hand**: the ball first touched the hand or arm more than 20 ms before the
+  catch time, so the hand stood in its way;
+* **passed through the fingers**: anything else: the ball met the closing fingers
+  around the catch time, or never touched them, and was not held.
+
+Whatever the mode, the ball's first contact with the hand or arm after the release is
+kept (``HandContact``: when, on which part, how fast relative to it, and whether the
+ball was then in the hand's mouth, between the fingers, or struck it from outside). It is sampled at
+200 Hz until the close command and at every physics step after it, so that a bounce
+off a finger shorter than 5 ms near the catch is not missed. The thesis's misses
+"impacted the end effector or occasionally passed through the closing fingers" (5.2);
+the contact says which of its words a miss of the twin fits.
 """
 
 from __future__ import annotations
@@ -142,6 +159,46 @@ def make_arm_controller(name: str = "adaptive"):
     return wc.WamAdaptiveController(wam_prior())
 
 
+@dataclass(frozen=True)
+class HandContact:
+    """The ball's first contact with the hand or arm after the release."""
+
+    t: float  # s, twin time
+    part: str  # the MJCF geom touched (e.g. "talon_finger1_proximal")
+    relative_speed: float  # m/s, the ball's speed relative to that geom's frame then
+    between_fingers: bool  # the ball's centre on the fingers' inner side (or above the palm plate)
+
+
+#: which way is in, toward the other finger, along each finger geom's own x axis (models/talon.xml)
+_FINGER_INWARD_X = {"talon_finger1": -1.0, "talon_finger2": 1.0}
+
+
+def _between_fingers(twin: Twin, g: int, name: str) -> bool:
+    """Whether the ball's centre lies on the inner side of finger geom ``g`` (or above the palm
+    plate): in the hand's mouth, not striking it from outside (housing, arm, a finger's back)."""
+    d = twin.data
+    p_geom = d.geom_xmat[g].reshape(3, 3).T @ (twin.ball_position() - d.geom_xpos[g])  # ball in the geom's frame
+    if name == "talon_palm_plate":
+        return bool(p_geom[2] > 0.0)  # the plate's top faces the fingers
+    for finger, inward in _FINGER_INWARD_X.items():
+        if name.startswith(finger):
+            return bool(inward * p_geom[0] > 0.0)
+    return False
+
+
+def _first_contact(twin: Twin, geoms: set[int], t: float) -> HandContact | None:
+    """The ball's contact with ``geoms`` now, if any (the lowest geom id where it touches several)."""
+    touched = _ball_contacts(twin, geoms)
+    if not touched:
+        return None
+    g = min(touched)
+    v_geom = np.zeros(6)
+    mujoco.mj_objectVelocity(twin.model, twin.data, mujoco.mjtObj.mjOBJ_GEOM, g, v_geom, 0)
+    name = mujoco.mj_id2name(twin.model, mujoco.mjtObj.mjOBJ_GEOM, g) or str(g)
+    return HandContact(t, name, float(np.linalg.norm(twin.ball_velocity() - v_geom[3:])),
+                       _between_fingers(twin, g, name))
+
+
 @dataclass
 class CatchRecord:
     seed: int
@@ -153,6 +210,7 @@ class CatchRecord:
     calibration: dict
     sim_seconds: float
     toss: object
+    first_hand_contact: HandContact | None = None
 
 
 def _geom_ids(model, prefix: str) -> set[int]:
@@ -255,7 +313,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     palm = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_BODY, "talon_palm")
     finger_q = [twin.model.jnt_qposadr[mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_JOINT, n)]
                 for n in ("talon_finger1", "talon_finger2")]
-    first_hand_contact = [None]
+    first_hand_contact: list[HandContact | None] = [None]
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
 
     def observe(t: float) -> None:
@@ -267,8 +325,11 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
             R_world_palm = twin.data.xmat[palm].reshape(3, 3)
             truth["ball_in_hand"].append(R_world_palm.T @ (twin.ball_position() - twin.data.site_xpos[centre]))
             truth["fingers"].append(twin.data.qpos[finger_q].copy())
-        if first_hand_contact[0] is None and t > toss.t_release and _ball_contacts(twin, hand_geoms):
-            first_hand_contact[0] = t
+        watch_contact(t)
+
+    def watch_contact(t: float) -> None:
+        if first_hand_contact[0] is None and t > toss.t_release:
+            first_hand_contact[0] = _first_contact(twin, hand_geoms, t)
 
     twin.loop.add_block("observe", 200.0, observe)
     t_end_max = toss.t_release + 2.5
@@ -291,10 +352,18 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
         twin.loop.add_block("video", 30.0, lambda t: recorder.write(
             twin.data, f"seed {seed}  {pol.name}  t = {t - toss.t_release:+.2f} s  {catcher.phase}"))
     judge = GraspJudge(twin, f1, f2, centre)
+    watching_every_step = False
     try:
         while not finished():
             twin.loop.run_until(twin.time + 0.05)
             log = catcher.log
+            if watching_every_step and first_hand_contact[0] is not None:
+                twin.loop.remove("contact")
+                watching_every_step = False
+            elif log.t_close is not None and first_hand_contact[0] is None and not watching_every_step:
+                # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
+                twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
+                watching_every_step = True
             if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window:
                 # watch the last stretch before the verdict at every physics step
                 while twin.time < log.t_close + HELD_AFTER_CLOSE:
@@ -307,10 +376,11 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
             cams.close()
     held = judge.held()
     log = catcher.log
-    mode = None if held else _miss_mode(catcher, eyes, twin, first_hand_contact[0], toss)
+    contact = first_hand_contact[0]
+    mode = None if held else _miss_mode(catcher, contact.t if contact else None)
     sim_seconds = twin.time
     truth = {k: np.array(v) for k, v in truth.items()}
-    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss)
+    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact)
 
 
 class GraspJudge:
@@ -352,7 +422,8 @@ class GraspJudge:
         return squeezed and not self.on_floor and moves_with_hand
 
 
-def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: float | None, toss) -> str:
+def _miss_mode(catcher: Catcher, first_contact: float | None) -> str:
+    """The mode of a miss (module docstring); ``first_contact``: twin time of the ball's first hand contact."""
     log = catcher.log
     if log.uncatchable_reason and (log.t_close is not None or log.fit_points >= catcher.policy.min_fit_points):
         return "judged uncatchable"  # also after the close command: the frozen point left the workspace (4.4.2)
@@ -374,6 +445,15 @@ def _miss_mode(catcher: Catcher, eyes: EyeSystem, twin: Twin, first_contact: flo
     return "passed through the fingers"
 
 
+def _contact_summary(contact: HandContact | None, t_catch: float | None, t_release: float) -> dict | None:
+    if contact is None:
+        return None
+    return {"after_release_s": contact.t - t_release,
+            "after_catch_time_s": None if t_catch is None else contact.t - t_catch,
+            "part": contact.part, "relative_speed_m_s": contact.relative_speed,
+            "between_fingers": contact.between_fingers}
+
+
 def summarise(rec: CatchRecord) -> dict:
     log = rec.log
     C = log.constants[-1][2].tolist() if log.constants else None
@@ -393,6 +473,7 @@ def summarise(rec: CatchRecord) -> dict:
         "fit_points": log.fit_points,
         "fit_constants": C,
         "uncatchable_reason": log.uncatchable_reason or None,
+        "first_hand_contact": _contact_summary(rec.first_hand_contact, log.t_catch, rec.toss.t_release),
         "calibration": rec.calibration,
         "sim_seconds": rec.sim_seconds,
     }

@@ -60,25 +60,22 @@ def repeatability(results: Iterable[dict], side: float = CUBE_SIDE,
     ``centre_wam``: the cube's centre (m, WAM frame); by default the per-axis median of
     the attempts' final catch points. Returns the attempts, the cube, the attempts in it,
     how many of those were caught, their success rate (None if there are none) with its
-    Wilson 95 % interval, their misses by mode and their longest run of catches.
+    Wilson 95 % interval, their misses by mode and by where the ball first met the hand
+    (``campaign.miss_contact``) and their longest run of catches.
     """
-    from activecatch.experiments.campaign import longest_run, wilson_interval
+    from activecatch.experiments.campaign import longest_run, misses_by_mode, wilson_interval
 
     lines = sorted(results, key=lambda r: r.get("index", 0))  # campaign order, for the run of catches
     attempts = [r for r in lines if is_attempt(r)]
     out = {"tosses": len(lines), "attempts": len(attempts), "cube_side_m": float(side)}
     if not attempts:
         return {**out, "cube_centre_wam": None, "in_cube": 0, "caught": 0, "success_rate": None,
-                "ci95": None, "misses_by_mode": {}, "longest_catch_run": 0}
+                "ci95": None, "misses_by_mode": {}, "misses_by_contact": {}, "longest_catch_run": 0}
     P = np.array([r["catch_point_wam"] for r in attempts], dtype=float)
     centre = np.median(P, axis=0) if centre_wam is None else np.asarray(centre_wam, dtype=float)
     inside = [r for r, keep in zip(attempts, in_cube(P, centre, side)) if keep]
     caught = sum(bool(r["caught"]) for r in inside)
-    misses: dict[str, int] = {}
-    for r in inside:
-        if not r["caught"]:
-            mode = r.get("failure_mode") or "unknown"
-            misses[mode] = misses.get(mode, 0) + 1
+    misses, contacts = misses_by_mode(inside)
     n = len(inside)
     return {
         **out,
@@ -88,5 +85,6 @@ def repeatability(results: Iterable[dict], side: float = CUBE_SIDE,
         "success_rate": caught / n if n else None,
         "ci95": list(wilson_interval(caught, n)) if n else None,
         "misses_by_mode": misses,
+        "misses_by_contact": contacts,
         "longest_catch_run": longest_run(bool(r["caught"]) for r in inside),
     }
