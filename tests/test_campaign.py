@@ -204,3 +204,39 @@ def test_the_ray_backend_without_ray_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_ray)
     with pytest.raises(campaign.BackendError, match="needs Ray"):
         campaign.run_tosses([0], "thesis", 1, tmp_path / "r.jsonl", backend="ray", progress=False)
+
+
+def test_a_ray_head_nodes_address_passes_the_probe(local_ray):
+    # the GCS of a real Ray instance answers the HTTP/2 handshake that ray.init's address is checked with
+    campaign._check_reachable(local_ray.get_runtime_context().gcs_address)
+
+
+@pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"", None])
+def test_a_listening_service_that_is_not_ray_is_refused(reply):
+    """An HTTP/1 server, one that hangs up, one that never answers: each is refused in one BackendError
+    instead of ray.init's ~20 s of retries."""
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    done = threading.Event()
+
+    def serve():
+        conn, _ = server.accept()
+        with conn:
+            conn.recv(64)
+            if reply is not None:
+                conn.sendall(reply)
+            else:
+                done.wait(5.0)  # silent until the probe gives up
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        with pytest.raises(campaign.BackendError, match="does not answer as a Ray head node"):
+            campaign._check_reachable(f"127.0.0.1:{port}", timeout=0.5)
+    finally:
+        done.set()
+        thread.join(5.0)
+        server.close()

@@ -127,21 +127,49 @@ def _ray_task(fn: Callable[[int, str], dict], index: int, seed: int, policy: str
     return _run_one(fn, index, seed, policy)
 
 
+#: HTTP/2's client connection preface and an empty SETTINGS frame (RFC 9113, 3.4 and 6.5)
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 0x4, 0, 0, 0, 0, 0])
+
+
+def _answers_http2(sock: socket.socket) -> bool:
+    """Whether the peer answers HTTP/2's connection preface with a SETTINGS frame on stream 0,
+    as every gRPC server does (a Ray head node's GCS is one)."""
+    sock.sendall(_HTTP2_PREFACE)
+    header = b""
+    while len(header) < 9:  # the first frame's header: length (3), type, flags, stream (4)
+        chunk = sock.recv(9 - len(header))
+        if not chunk:
+            return False
+        header += chunk
+    return header[3] == 0x4 and int.from_bytes(header[5:9], "big") & 0x7FFFFFFF == 0
+
+
 def _check_reachable(address: str, timeout: float = 3.0) -> None:
-    """``BackendError`` unless something listens at a ``host:port`` Ray address (a cluster's
-    head node). Asked before ``ray.init``, which, pointed at nothing, retries for about 20 s
-    and writes its own warnings to stderr before giving up. ``"auto"`` is left to Ray (it
-    fails at once when no cluster was started on this machine). Ray Client addresses
-    (``ray://``) are refused: they need ``ray[client]``, which is not installed."""
+    """``BackendError`` unless a Ray head node answers at a ``host:port`` address: something
+    must listen there and answer a gRPC connection (HTTP/2) as the head node's GCS does.
+    Asked before ``ray.init``, which, pointed at nothing or at another service, retries for
+    about 20 s and writes its own warnings to stderr before giving up. ``"auto"`` is left to
+    Ray (it fails at once when no cluster was started on this machine), and so is the
+    handshake of a cluster with TLS on (``RAY_USE_TLS``). Ray Client addresses (``ray://``)
+    are refused: they need ``ray[client]``, which is not installed."""
     if address == "auto":
         return
     host, _, port = address.rpartition(":")
     if address.startswith("ray://") or not host or not port.isdigit():
         raise BackendError(f"a Ray address is 'auto' or the head node's host:port, got {address!r}")
     try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout) as sock:
+            if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
+                return
+            try:
+                grpc = _answers_http2(sock)
+            except OSError:  # no answer within the timeout, or the connection dropped
+                grpc = False
     except OSError as err:
         raise BackendError(f"no Ray cluster at {address!r}: {err.strerror or err}") from None
+    if not grpc:
+        raise BackendError(f"no Ray cluster at {address!r}: something listens there but does not answer "
+                           f"as a Ray head node (no gRPC handshake)")
 
 
 @contextmanager
