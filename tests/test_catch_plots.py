@@ -91,6 +91,19 @@ def test_timing_sensitivity_of_a_waiting_and_a_matching_hand():
     assert none["hand_ball_distance_m"]["0"] is None
 
 
+def test_snatch_vs_catch_counts_each_policy_the_thesis_way_too():
+    from activecatch.experiments.repeatability import repeatability
+    from activecatch.experiments.snatch_vs_catch import _policy_summary
+
+    lines = [{"index": i, "caught": i % 3 != 0, "failure_mode": None if i % 3 else "passed through the fingers",
+              "catch_point_wam": [-0.5 + 0.01 * i, 0.0, 0.2], "sim_seconds": 2.0} for i in range(6)]
+    lines.append({"index": 6, "caught": False, "failure_mode": "judged uncatchable", "catch_point_wam": None,
+                  "sim_seconds": 1.0})
+    s = _policy_summary(lines)
+    assert s["repeatability"] == repeatability(lines)
+    assert s["repeatability"]["attempts"] == 6 and s["repeatability"]["caught"] == 4 and s["tosses"] == 7
+
+
 def test_synthetic_figures(tmp_path):
     files = cp.write_catch_figures(synthetic_record(), tmp_path)
     assert len(files) == 9

@@ -30,6 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
+from activecatch.experiments.repeatability import repeatability
 
 POLICIES = ("snatch", "thesis")
 OFFSETS_MS = (-10, -5, 0, 5, 10)
@@ -79,6 +80,8 @@ def _policy_summary(results: list[dict]) -> dict:
     s["median_relative_speed_mps"] = float(np.median(speeds)) if speeds else None
     # how far the ball moves against the hand in a 5 ms timing error (5.3.1: must stay under ~1/2 in)
     s["relative_travel_in_5ms_m"] = 0.005 * s["median_relative_speed_mps"] if speeds else None
+    # the catching figure of 5.2 counted attempts in one 2-ft cube: the same lines counted so
+    s["repeatability"] = repeatability(results)
     return s
 
 
