@@ -223,7 +223,7 @@ def test_first_hand_contact_names_the_part_the_side_and_the_speed_relative_to_it
     assert below is not None and below.part == "talon_housing" and not below.between_fingers
 
 
-def test_a_tosss_summary_keeps_its_first_hand_contact_consistent_with_its_mode():
+def test_a_toss_summary_keeps_its_first_hand_contact_consistent_with_its_mode():
     rec = simulate_catch(3, "thesis", record=False)
     s, c = summarise(rec), summarise(rec)["first_hand_contact"]
     if rec.caught:  # a held ball is between the fingers: it touched them from inside
