@@ -8,6 +8,7 @@ import pytest
 from activecatch.experiments import campaign
 from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
 from activecatch.experiments.catch import MISS_MODES
+from activecatch.experiments.difficulty import difficulty
 from activecatch.experiments.repeatability import repeatability
 
 
@@ -97,6 +98,9 @@ def test_summary_is_consistent_with_the_lines(two_campaigns):
     assert on_disk["sim_seconds"] > 4 * 0.5 and on_disk["sim_per_wall"] > 0
     # the thesis's accounting of the same lines (5.2)
     assert on_disk["repeatability"] == json.loads(json.dumps(repeatability(rows)))
+    # the rate by release speed and catch distance (5.2), every toss in one speed bin
+    assert on_disk["difficulty"] == json.loads(json.dumps(difficulty(rows)))
+    assert sum(b["tosses"] for b in on_disk["difficulty"]["by_release_speed_m_s"]) == 4
     assert on_disk["repeatability"]["tosses"] == 4
 
 

@@ -41,6 +41,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from activecatch.experiments.difficulty import difficulty
 from activecatch.experiments.repeatability import repeatability
 
 Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
@@ -356,6 +357,8 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
     summary.update(
         # the same lines counted as the thesis counted its 53 of 75 (5.2)
         repeatability=repeatability(results),
+        # the rate against release speed and catch distance (5.2: "faster or farther from the base")
+        difficulty=difficulty(results),
         wall_seconds=wall,
         sim_per_wall=summary["sim_seconds"] / wall if wall > 0 else None,
         policy=policy,

@@ -43,6 +43,7 @@ from activecatch.behaviours.catching import CALIBRATIONS, Calibration, Catcher, 
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.calibration.fit import fit_planar
 from activecatch.calibration.joints import fit_planar_with_joints
+from activecatch.config import DEFAULT
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
 from activecatch.geometry import stereo
@@ -463,6 +464,8 @@ def summarise(rec: CatchRecord) -> dict:
         "caught": rec.caught,
         "failure_mode": rec.mode,
         "t_release": rec.toss.t_release,
+        # the thrower's toss (m/s, WAM frame): how fast it was thrown (5.2: "faster" tosses are harder)
+        "release_velocity_wam": (np.asarray(rec.toss.v_release, float) @ DEFAULT.room.R_world_wam).tolist(),
         "t_trigger": log.t_trigger,
         "t_close": log.t_close,
         "catch_time": log.t_catch,
