@@ -176,7 +176,7 @@ def _main(argv: list[str] | None) -> int:
             lo, hi = rep["ci95"]
             print(f"as the thesis counted (5.2: attempts with final catch points in one 2-ft cube): "
                   f"{rep['caught']}/{rep['in_cube']} = {rep['success_rate']:.0%} ({lo:.0%}-{hi:.0%})")
-        print(f"wrote {args.out}/results.jsonl and {args.out}/summary.json")
+        print(f"wrote {args.out}/results.jsonl, {args.out}/summary.json and {args.out}/difficulty.png")
         if summary["errors"]:
             print(f"activecatch campaign: {summary['errors']} of {summary['tosses']} tosses raised; "
                   f"see 'error' in {args.out}/results.jsonl", file=sys.stderr)

@@ -101,6 +101,8 @@ def test_summary_is_consistent_with_the_lines(two_campaigns):
     # the rate by release speed and catch distance (5.2), every toss in one speed bin
     assert on_disk["difficulty"] == json.loads(json.dumps(difficulty(rows)))
     assert sum(b["tosses"] for b in on_disk["difficulty"]["by_release_speed_m_s"]) == 4
+    png = out / on_disk["figure"]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     assert on_disk["repeatability"]["tosses"] == 4
 
 

@@ -41,7 +41,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from activecatch.experiments.difficulty import difficulty
+from activecatch.experiments.difficulty import difficulty, figure as difficulty_figure
 from activecatch.experiments.repeatability import repeatability
 
 Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
@@ -367,6 +367,9 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         backend=backend,
         toss_seeds="toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
         results="results.jsonl",
+        figure="difficulty.png",
     )
+    difficulty_figure(summary["difficulty"], out / "difficulty.png",
+                      f"{policy} policy, {tosses} tosses of campaign seed {seed}")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -13,11 +13,14 @@ over both measures, so its lines can be binned by them:
 
 Each bin gives its tosses, catches, the rate and its Wilson 95 % interval. Lines
 written before ``release_velocity_wam`` was kept are left out of the speed bins.
+``figure(block, path)`` draws both as bars with their intervals (a campaign's
+``difficulty.png``).
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from activecatch.experiments.repeatability import is_attempt
@@ -71,3 +74,39 @@ def difficulty(results: Iterable[dict]) -> dict:
         "by_release_speed_m_s": rate_by_bins(lines, release_speed, SPEED_EDGES),
         "by_catch_distance_m": rate_by_bins([r for r in lines if is_attempt(r)], catch_distance, DISTANCE_EDGES),
     }
+
+
+def _bin_label(b: dict) -> str:
+    if b["from"] == 0.0:
+        return f"< {b['to']:g}"
+    return f"≥ {b['from']:g}" if b["to"] is None else f"{b['from']:g}-{b['to']:g}"
+
+
+def figure(block: dict, path, title: str = "") -> Path:
+    """The ``difficulty`` block as two panels of success rate with 95 % intervals: by release
+    speed and by catch distance (5.2). Empty bins are left blank. Returns the PNG's path."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 3.6))
+    panels = (("by_release_speed_m_s", "release speed (m/s), every toss"),
+              ("by_catch_distance_m", "catch distance from the base axis (m), attempts"))
+    for ax, (key, xlabel) in zip(fig.subplots(1, 2, sharey=True), panels):
+        bins = block[key]
+        x = range(len(bins))
+        for i, b in zip(x, bins):
+            if b["tosses"]:
+                lo, hi = b["ci95"]
+                r = b["success_rate"]
+                ax.bar(i, 100 * r, color="tab:blue", alpha=0.7)
+                ax.errorbar(i, 100 * r, yerr=[[100 * (r - lo)], [100 * (hi - r)]], color="k", capsize=3, lw=1)
+                ax.annotate(f"{b['caught']}/{b['tosses']}", (i, 2), ha="center", fontsize=7, color="white")
+        ax.set_xticks(list(x), [_bin_label(b) for b in bins], fontsize=8)
+        ax.set_xlabel(xlabel, fontsize=9)
+        ax.set_ylim(0, 105)
+    fig.axes[0].set_ylabel("caught (%), 95 % interval")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    return path
