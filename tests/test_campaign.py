@@ -129,7 +129,7 @@ def test_misses_are_counted_by_where_the_ball_met_the_hand():
     ]
     assert [campaign.miss_contact(r) for r in lines[1:]] == [
         "between the fingers", "never touched", "outside the fingers", "between the fingers", "unknown"]
-    by_mode, by_contact = campaign.misses_by_mode(lines, MISS_MODES, campaign.CONTACTS)
+    by_mode, by_contact = campaign.count_misses(lines, MISS_MODES, campaign.CONTACTS)
     assert by_mode == {"hit the hand": 2, "passed through the fingers": 2, "out of reach": 0,
                        "judged uncatchable": 1, "lost by the eyes": 0}
     assert by_contact == {"between the fingers": 2, "outside the fingers": 1, "never touched": 1, "unknown": 1}

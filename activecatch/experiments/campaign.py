@@ -299,7 +299,7 @@ def miss_contact(line: dict) -> str:
     return "between the fingers" if c["between_fingers"] else "outside the fingers"
 
 
-def misses_by_mode(results: Iterable[dict], modes: Iterable[str] = (), contacts: Iterable[str] = ()) -> tuple[dict, dict]:
+def count_misses(results: Iterable[dict], modes: Iterable[str] = (), contacts: Iterable[str] = ()) -> tuple[dict, dict]:
     """The misses among ``results`` counted by failure mode and by where the ball first met
     the hand (``miss_contact``); every one of ``modes`` and ``contacts`` is listed, at 0 if none."""
     by_mode, by_contact = {m: 0 for m in modes}, {c: 0 for c in contacts}
@@ -318,7 +318,7 @@ def summarise_results(results: list[dict]) -> dict:
 
     n = len(results)
     caught = sum(bool(r["caught"]) for r in results)
-    modes, contacts = misses_by_mode(results, MISS_MODES, CONTACTS)
+    modes, contacts = count_misses(results, MISS_MODES, CONTACTS)
     lo, hi = wilson_interval(caught, n)
     return {
         "tosses": n,

@@ -23,9 +23,9 @@ Whatever the mode, the ball's first contact with the hand or arm after the relea
 kept (``HandContact``: when, on which part, how fast relative to it, and whether the
 ball was then in the hand's mouth, between the fingers, or struck it from outside).
 It is sampled at 200 Hz until the close command and at every physics step after it,
-so that a bounce off a finger shorter than 5 ms near the catch is not missed. The thesis's misses
-"impacted the end effector or occasionally passed through the closing fingers" (5.2);
-the contact says which of its words a miss of the twin fits.
+so that a bounce off a finger shorter than 5 ms near the catch is not missed. The
+thesis's misses "impacted the end effector or occasionally passed through the closing
+fingers" (5.2); the contact says which of its words a miss of the twin fits.
 """
 
 from __future__ import annotations

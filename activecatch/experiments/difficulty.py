@@ -19,6 +19,7 @@ written before ``release_velocity_wam`` was kept are left out of the speed bins.
 
 from __future__ import annotations
 
+import bisect
 import math
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -35,7 +36,7 @@ DISTANCE_EDGES = (0.0, 0.4, 0.55, 0.7, 0.85, math.inf)
 def release_speed(line: dict) -> float | None:
     """|v| at the release (m/s), None for a line without it."""
     v = line.get("release_velocity_wam")
-    return None if v is None else math.sqrt(sum(float(c) * float(c) for c in v))
+    return None if v is None else math.hypot(*map(float, v))
 
 
 def catch_distance(line: dict) -> float | None:
@@ -58,7 +59,7 @@ def rate_by_bins(lines: Iterable[dict], value: Callable[[dict], float | None], e
         x = value(line)
         if x is None or not edges[0] <= x < edges[-1]:
             continue
-        i = max(k for k in range(len(counts)) if edges[k] <= x)
+        i = bisect.bisect_right(edges, x) - 1
         counts[i][0] += 1
         counts[i][1] += bool(line["caught"])
     return [{"from": lo, "to": None if math.isinf(hi) else hi, "tosses": n, "caught": k,

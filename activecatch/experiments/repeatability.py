@@ -63,7 +63,7 @@ def repeatability(results: Iterable[dict], side: float = CUBE_SIDE,
     Wilson 95 % interval, their misses by mode and by where the ball first met the hand
     (``campaign.miss_contact``) and their longest run of catches.
     """
-    from activecatch.experiments.campaign import longest_run, misses_by_mode, wilson_interval
+    from activecatch.experiments.campaign import count_misses, longest_run, wilson_interval
 
     lines = sorted(results, key=lambda r: r.get("index", 0))  # campaign order, for the run of catches
     attempts = [r for r in lines if is_attempt(r)]
@@ -75,7 +75,7 @@ def repeatability(results: Iterable[dict], side: float = CUBE_SIDE,
     centre = np.median(P, axis=0) if centre_wam is None else np.asarray(centre_wam, dtype=float)
     inside = [r for r, keep in zip(attempts, in_cube(P, centre, side)) if keep]
     caught = sum(bool(r["caught"]) for r in inside)
-    misses, contacts = misses_by_mode(inside)
+    misses, contacts = count_misses(inside)
     n = len(inside)
     return {
         **out,
