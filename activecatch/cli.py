@@ -50,6 +50,7 @@ def _positive_int(text: str) -> int:
 
 
 POLICY_CHOICES = ("thesis", "improved", "snatch")
+ARM_CONTROLLER_CHOICES = ("adaptive", "feedforward", "pd")  # experiments.catch.ARM_CONTROLLERS
 
 
 def _add_backend_options(parser: argparse.ArgumentParser, what: str) -> None:
@@ -98,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     catch.add_argument("--seed", type=_seed, default=0, help="toss seed (non-negative integer)")
     catch.add_argument("--policy", choices=POLICY_CHOICES, default="thesis", help="catching policy")
     catch.add_argument("--out", type=_out_dir, default=Path("out/catch"), help="output folder")
+    catch.add_argument("--arm-controller", choices=ARM_CONTROLLER_CHOICES, default="adaptive",
+                       help="the WAM's controller (2.1.1): adaptive, feed-forward (the prior, fixed) or PD")
     catch.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
 
     camp = sub.add_parser("campaign", help="N seeded catches on W processes: success rate and misses by mode (5.2)")
@@ -127,13 +130,15 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--objects", type=_positive_int, default=None,
                      help="number of floor objects (grasp-sort only)")
     exp.add_argument("--tosses", type=_positive_int, default=None,
-                     help="number of seeded tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
+                     help="number of seeded tosses (snatch-vs-catch, hand-tolerance, estimation-budget, arm-control)")
+    exp.add_argument("--policy", choices=POLICY_CHOICES, default=None,
+                     help="catching policy (hand-tolerance, estimation-budget, arm-control; each has its default)")
     exp.add_argument("--workers", type=_positive_int, default=None,
                      help="worker processes, or tosses in flight on Ray (snatch-vs-catch, hand-tolerance, "
-                          "estimation-budget)")
+                          "estimation-budget, arm-control)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
-    _add_backend_options(exp, "the tosses (snatch-vs-catch, hand-tolerance, estimation-budget)")
+    _add_backend_options(exp, "the tosses (snatch-vs-catch, hand-tolerance, estimation-budget, arm-control)")
     return parser
 
 
@@ -176,6 +181,11 @@ def _main(argv: list[str] | None) -> int:
             lo, hi = rep["ci95"]
             print(f"as the thesis counted (5.2: attempts with final catch points in one 2-ft cube): "
                   f"{rep['caught']}/{rep['in_cube']} = {rep['success_rate']:.0%} ({lo:.0%}-{hi:.0%})")
+        arm = summary["arm_tracking"]
+        if arm["tosses"]:
+            print(f"arm tracking error in the last {arm['window_s']:g} s before the catch (5.1: within 1 cm): "
+                  f"worst per toss, median {1000 * arm['max']['median_m']:.1f} mm, 90 % {1000 * arm['max']['p90_m']:.1f} mm; "
+                  f"within 1 cm in {arm['within_1cm']:.0%} of {arm['tosses']} tosses")
         print(f"wrote {args.out}/results.jsonl, {args.out}/summary.json and {args.out}/difficulty.png")
         if summary["errors"]:
             print(f"activecatch campaign: {summary['errors']} of {summary['tosses']} tosses raised; "
@@ -195,6 +205,7 @@ def _main(argv: list[str] | None) -> int:
             "--backend": (backend if args.backend is not None else None, "backend" in takes),
             "--objects": (args.objects is not None and {"objects": args.objects}, args.name == "grasp-sort"),
             "--tosses": (args.tosses is not None and {"tosses": args.tosses}, "tosses" in takes),
+            "--policy": (args.policy is not None and {"policy": args.policy}, "policy" in takes),
             "--workers": (args.workers is not None and {"workers": args.workers}, "workers" in takes),
             "--rendered": (args.rendered and {"rendered": True}, EXPERIMENTS[args.name][2]),
         }
@@ -208,6 +219,10 @@ def _main(argv: list[str] | None) -> int:
             summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))
         print(f"wrote {args.out}/summary.json and figures")
+        if summary.get("errors"):
+            print(f"activecatch experiment: {summary['errors']} tosses raised; see 'error' in the results "
+                  f"lines under {args.out}", file=sys.stderr)
+            return 1
         return 0
     return 2  # unreachable: argparse requires a command
 
@@ -216,14 +231,13 @@ def _catch(args) -> int:
     """One seeded catch: summary.json (outcome, catch time and point, fit
     constants, arm tracking error), the figures of 5.2 and, unless --no-video, catch.mp4."""
     from activecatch.experiments.catch import simulate_catch, summarise
-    from activecatch.experiments.catch_plots import arm_tracking_error, table_5_1_rows, write_catch_figures
+    from activecatch.experiments.catch_plots import table_5_1_rows, write_catch_figures
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     video = None if args.no_video else out / "catch.mp4"
-    rec = simulate_catch(args.seed, args.policy, video_path=video)
+    rec = simulate_catch(args.seed, args.policy, video_path=video, arm_controller=args.arm_controller)
     summary = summarise(rec)
-    summary["arm_tracking_error"] = arm_tracking_error(rec)
     summary["fit_constants_table"] = table_5_1_rows(rec)
     summary["figures"] = [Path(f).name for f in write_catch_figures(rec, out)]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from activecatch.behaviours.catching import CatchLog
+from activecatch.experiments import arm_tracking as at
 from activecatch.experiments import catch_plots as cp
 from activecatch.experiments.catch import CatchRecord, simulate_catch
 from activecatch.experiments.snatch_vs_catch import timing_sensitivity
@@ -38,7 +39,7 @@ def synthetic_record():
 
 
 def test_arm_tracking_error_in_the_last_0p2_s():
-    e = cp.arm_tracking_error(synthetic_record())
+    e = at.arm_tracking_error(synthetic_record())
     assert e["max_m"] == pytest.approx(0.005) and e["rms_m"] == pytest.approx(0.005)
     assert e["max_axis_m"] == pytest.approx([0.003, 0.0, 0.004])
     assert e["within_1cm"] is True
@@ -49,7 +50,7 @@ def test_arm_tracking_error_in_the_last_0p2_s():
 def test_arm_tracking_error_without_a_catch_time():
     rec = synthetic_record()
     rec.log.t_catch = None
-    e = cp.arm_tracking_error(rec)
+    e = at.arm_tracking_error(rec)
     assert e["max_m"] is None and e["within_1cm"] is None and e["overall_max_m"] == pytest.approx(0.03)
 
 
@@ -131,8 +132,8 @@ def test_figures_for_one_simulated_catch(recorded, tmp_path):
 
 
 def test_simulated_catch_measures(recorded):
-    e = cp.arm_tracking_error(recorded)
-    arm = cp.arm_series(recorded)
+    e = at.arm_tracking_error(recorded)
+    arm = at.arm_series(recorded)
     norms = np.linalg.norm(arm["p_desired"] - arm["p_actual"], axis=1)
     assert e["overall_max_m"] == pytest.approx(norms.max())
     if recorded.log.t_catch is not None:

@@ -1,5 +1,6 @@
 """The command line: bad input gets one line and exit status 2; a toss runs."""
 
+import inspect
 import json
 import subprocess
 import sys
@@ -40,6 +41,10 @@ def run_cli(*args):
     ["experiment", "hand-tolerance", "--out", "/tmp/x", "--backend", "mpi"],
     ["experiment", "delay", "--out", "/tmp/x", "--workers", "2"],
     ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--workers", "0"],
+    ["experiment", "arm-control", "--out", "/tmp/x", "--policy", "juggle"],
+    ["experiment", "grasp-sort", "--out", "/tmp/x", "--policy", "thesis"],
+    ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--policy", "thesis"],
+    ["catch", "--arm-controller", "pid"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -48,7 +53,7 @@ def test_bad_input_exits_2_with_one_line(args):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget"])
+@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control"])
 def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
     import functools
 
@@ -69,6 +74,50 @@ def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
     assert main([*argv, "--backend", "processes"]) == 0
     assert seen["backend"] == "processes" and seen["ray_address"] is None
     assert '"done": true' in capsys.readouterr().out
+    if "policy" in inspect.signature(module.run).parameters:
+        assert main([*argv, "--policy", "snatch"]) == 0 and seen["policy"] == "snatch"
+
+
+def test_an_experiment_whose_tosses_raised_exits_1(tmp_path, monkeypatch, capsys):
+    import functools
+
+    from activecatch.experiments import load
+
+    module = load("arm-control")
+
+    @functools.wraps(module.run)
+    def fake_run(out, **kw):
+        return {"experiment": "arm-control", "errors": 2}
+
+    monkeypatch.setattr(module, "run", fake_run)
+    assert main(["experiment", "arm-control", "--out", str(tmp_path), "--tosses", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "2 tosses raised" in err[0]
+
+
+def test_catch_passes_the_arm_controller(tmp_path, monkeypatch):
+    from activecatch.experiments import catch
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(seed, policy, **kw):
+        seen.update(seed=seed, policy=policy, **kw)
+        raise Stop
+
+    monkeypatch.setattr(catch, "simulate_catch", fake)
+    with pytest.raises(Stop):
+        main(["catch", "--seed", "3", "--arm-controller", "pd", "--out", str(tmp_path), "--no-video"])
+    assert seen["arm_controller"] == "pd" and seen["seed"] == 3
+
+
+def test_the_arm_controller_choices_are_the_catchs():
+    from activecatch.cli import ARM_CONTROLLER_CHOICES
+    from activecatch.experiments.catch import ARM_CONTROLLERS
+
+    assert ARM_CONTROLLER_CHOICES == ARM_CONTROLLERS
 
 
 def test_out_that_is_a_file_is_refused(tmp_path):
@@ -95,8 +144,10 @@ def test_catch_replays_a_campaign_toss(tmp_path, capsys):
     assert main(["catch", "--seed", str(seed), "--policy", "thesis", "--out", str(tmp_path), "--no-video"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     line = json.loads(json.dumps(catch_worker(seed, "thesis")))  # what a campaign writes for that toss
-    for key in ("caught", "failure_mode", "catch_time", "catch_point_wam", "fit_constants", "fit_points"):
+    for key in ("caught", "failure_mode", "catch_time", "catch_point_wam", "fit_constants", "fit_points",
+                "arm_controller", "arm_tracking_error"):
         assert summary[key] == line[key], key
+    assert summary["arm_controller"] == "adaptive"
     assert set(summary["arm_tracking_error"]) >= {"max_m", "rms_m", "within_1cm"}
     assert "catch_xyz.png" in summary["figures"] and (tmp_path / "catch_xyz.png").stat().st_size > 15_000
     assert not (tmp_path / "catch.mp4").exists()
@@ -108,6 +159,7 @@ def test_catch_replays_a_campaign_toss(tmp_path, capsys):
     ["experiment", "estimation-budget"],
     ["experiment", "hand-tolerance"],
     ["experiment", "snatch-vs-catch"],
+    ["experiment", "arm-control"],
 ])
 def test_backend_errors_are_one_line_and_exit_2(command, tmp_path, capsys, monkeypatch):
     out = tmp_path / "c"
@@ -158,3 +210,7 @@ def test_campaign_writes_results_and_summary(tmp_path, capsys):
     assert rep["tosses"] == 1
     # one attempt is its own cube's median: counted, and said so
     assert (rep["in_cube"] == 1) == (rep["attempts"] == 1) == ("as the thesis counted" in out)
+    # the toss (campaign seed 5, toss 0) has a catch time: its tracking error is summed up and printed
+    arm = summary["arm_tracking"]
+    assert arm["tosses"] == arm["max"]["n"] == 1 and 0 < arm["max"]["median_m"] < 0.05
+    assert "arm tracking error in the last 0.2 s" in out

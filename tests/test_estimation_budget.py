@@ -45,6 +45,7 @@ def budget_run(tmp_path_factory):
 def test_the_budget_runs_the_three_ways_and_writes_its_summary(budget_run, tmp_path):
     out, s = budget_run
     assert s["tosses"] == 2 and set(s["modes"]) == set(eb.MODES) and s["backend"] == "processes"
+    assert s["errors"] == 0
     for mode in eb.MODES:
         lines = (out / mode / "results.jsonl").read_text().splitlines()
         assert len(lines) == 2 and all(json.loads(x)["budget_mode"] == mode for x in lines)

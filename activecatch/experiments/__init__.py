@@ -18,6 +18,7 @@ EXPERIMENTS: dict[str, tuple[str, str, bool]] = {
     "grasp-sort": ("grasp_sort", "find floor objects with the eyes, pick them up and sort them into 4 bins (3.5, Fig. 3-12)", True),
     "hand-tolerance": ("hand_tolerance", "the hand's position and timing tolerance with a perfect prediction (5.3.1)", False),
     "snatch-vs-catch": ("snatch_vs_catch", "snatching against catching on the same seeded tosses (5.1, 5.2)", False),
+    "arm-control": ("arm_control", "adaptive, feed-forward and PD arm control on the same tosses: catches and tracking error (4.1.2, 5.2)", False),
     "estimation-budget": ("estimation_budget", "the same tosses with the true flight, the true positions and the eyes: where the misses come from", False),
 }
 

@@ -313,7 +313,8 @@ def count_misses(results: Iterable[dict], modes: Iterable[str] = (), contacts: I
 
 def summarise_results(results: list[dict]) -> dict:
     """Success rate with its Wilson 95 % interval, misses by mode and by where the ball
-    first met the hand, longest run of catches."""
+    first met the hand, longest run of catches, the arm's tracking error before the catch."""
+    from activecatch.experiments.arm_tracking import tracking_block
     from activecatch.experiments.catch import MISS_MODES
 
     n = len(results)
@@ -329,6 +330,8 @@ def summarise_results(results: list[dict]) -> dict:
         "misses_by_contact": contacts,
         "errors": sum(r.get("failure_mode") == ERROR_MODE for r in results),
         "longest_catch_run": longest_run(bool(r["caught"]) for r in results),
+        # the arm's Cartesian tracking error in the last 0.2 s before the catch (5.1: within 1 cm)
+        "arm_tracking": tracking_block(results),
         "sim_seconds": float(sum(float(r.get("sim_seconds") or 0.0) for r in results)),
     }
 

@@ -46,6 +46,7 @@ from activecatch.calibration.joints import fit_planar_with_joints
 from activecatch.config import DEFAULT
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
+from activecatch.experiments.arm_tracking import arm_tracking_error
 from activecatch.geometry import stereo
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
 from activecatch.sim.thrower import sample_toss
@@ -132,32 +133,54 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
     return cal, info
 
 
-_WAM_PRIOR: np.ndarray | None = None
+#: the priors the arm's controller can start from (``wam_prior``)
+ARM_PRIORS = ("model", "cad")
+_WAM_PRIORS: dict[str, np.ndarray] = {}
 
 
-def wam_prior() -> np.ndarray:
-    """The stack's prior for the arm's parameters: the CAD model of wam.xml
-    (masses and shapes) with the hand open, no payload."""
-    global _WAM_PRIOR
-    if _WAM_PRIOR is None:
+def wam_prior(kind: str = "model") -> np.ndarray:
+    """The stack's prior for the arm's parameters, with the hand open and no payload.
+
+    "model": the twin's arm as identified, every parameter of wam.xml (link masses
+    and inertias, rotor armature, viscous and Coulomb joint friction); the arm
+    then has little to adapt to but the ball. "cad": what a CAD model gives, the
+    links' masses and inertias only, no armature and no friction, which the
+    adaptation must learn (4.1.2: "adapting to mass, friction, and inertial
+    parameters")."""
+    if kind not in ARM_PRIORS:
+        raise ValueError(f"arm prior must be one of {', '.join(ARM_PRIORS)}, got {kind!r}")
+    if kind not in _WAM_PRIORS:
         from activecatch.control import wam_controllers as wc
         from activecatch.control import wam_dynamics as wd
 
-        _WAM_PRIOR = wc.parameters_of(wd.WamParams.from_mjcf(wd.load_wam_model()))
-    return _WAM_PRIOR.copy()
+        model = wd.load_wam_model()
+        if kind == "cad":
+            model.dof_armature[:] = 0.0
+        _WAM_PRIORS[kind] = wc.parameters_of(wd.WamParams.from_mjcf(model, with_friction=kind == "model"))
+    return _WAM_PRIORS[kind].copy()
 
 
-def make_arm_controller(name: str = "adaptive"):
-    """The WAM's controller (2.1.1): Slotine-Li adaptive from the CAD prior
-    ("adaptive"), or PD with the prior's gravity ("pd")."""
+#: the WAM controllers a catch can run (``make_arm_controller``)
+ARM_CONTROLLERS = ("adaptive", "feedforward", "pd")
+
+
+def make_arm_controller(name: str = "adaptive", prior: str = "model"):
+    """The WAM's controller (2.1.1): Slotine-Li adaptive from ``prior``
+    (``wam_prior``; "adaptive"); the same law with the prior held fixed, no
+    adaptation (the feed-forward controller of 3.1.2, "feedforward"); or PD with
+    the prior's gravity ("pd", which the two priors share). All three have the
+    same K_P and K_D."""
     from activecatch.control import wam_controllers as wc
     from activecatch.control import wam_dynamics as wd
 
+    if name not in ARM_CONTROLLERS:
+        raise ValueError(f"arm controller must be one of {', '.join(ARM_CONTROLLERS)}, got {name!r}")
+    a0 = wam_prior(prior)
     if name == "pd":
         return wc.WamPDController(wd.WamModel(wd.WamParams.from_mjcf(wd.load_wam_model())))
-    if name != "adaptive":
-        raise ValueError(f"arm controller must be 'adaptive' or 'pd', got {name!r}")
-    return wc.WamAdaptiveController(wam_prior())
+    if name == "feedforward":
+        return wc.WamAdaptiveController(a0, adapt=np.zeros(wc.N_PARAMS, dtype=bool))
+    return wc.WamAdaptiveController(a0)
 
 
 @dataclass(frozen=True)
@@ -212,6 +235,8 @@ class CatchRecord:
     sim_seconds: float
     toss: object
     first_hand_contact: HandContact | None = None
+    arm_controller: str = "adaptive"
+    arm_prior: str = "model"
 
 
 def _geom_ids(model, prefix: str) -> set[int]:
@@ -264,16 +289,20 @@ class TrueFlightPath:
 
 def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
                    eye_errors: bool = True, oracle: bool = False, policy_obj=None,
-                   true_positions: bool = False) -> CatchRecord:
+                   true_positions: bool = False, arm_controller: str = "adaptive",
+                   arm_prior: str = "model") -> CatchRecord:
     """One toss (see the module docstring). ``oracle``: the catcher is told the
     ball's true path at the release instead of measuring it (the eyes still
     run), to measure what the arm and hand alone can do. ``true_positions``: the
     fit gets the ball's true position at each of the eyes' sample times instead
     of the triangulated one (``Catcher.use_true_positions``), to measure what the
-    measurement errors cost."""
+    measurement errors cost. ``arm_controller``, ``arm_prior``: the WAM's controller
+    ("adaptive", the thesis's, 2.1.1; "feedforward" or "pd" for comparison) and the
+    parameters it starts from (``make_arm_controller``)."""
     if oracle and true_positions:
         raise ValueError("oracle and true_positions are two different budgets: choose one")
     pol = policy_obj if policy_obj is not None else get_policy(policy)
+    controller = make_arm_controller(arm_controller, arm_prior)  # a bad name fails before any work
     streams = toss_streams(seed)
     toss = sample_toss(seed)
     twin = Twin()
@@ -296,7 +325,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     eyes.track()
     talon = TalonServo(twin.hand, device_servo=True)
     talon.open()
-    catcher = Catcher(twin.arm, twin.hand, eyes, cal, make_arm_controller("adaptive"), talon, pol, q_home)
+    catcher = Catcher(twin.arm, twin.hand, eyes, cal, controller, talon, pol, q_home)
     if oracle:
         catcher.use_oracle(TrueFlightPath(twin.model, twin, toss), toss.t_release)
     if true_positions:
@@ -381,7 +410,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     mode = None if held else _miss_mode(catcher, contact.t if contact else None)
     sim_seconds = twin.time
     truth = {k: np.array(v) for k, v in truth.items()}
-    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact)
+    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact, arm_controller, arm_prior)
 
 
 class GraspJudge:
@@ -477,6 +506,10 @@ def summarise(rec: CatchRecord) -> dict:
         "fit_constants": C,
         "uncatchable_reason": log.uncatchable_reason or None,
         "first_hand_contact": _contact_summary(rec.first_hand_contact, log.t_catch, rec.toss.t_release),
+        "arm_controller": rec.arm_controller,
+        "arm_prior": rec.arm_prior,
+        # the arm's Cartesian tracking error in the last 0.2 s before the catch (5.1: within 1 cm)
+        "arm_tracking_error": arm_tracking_error(rec),
         "calibration": rec.calibration,
         "sim_seconds": rec.sim_seconds,
     }

@@ -29,16 +29,14 @@ position the stack measured minus the true ball position, WAM frame.
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from activecatch.experiments.arm_tracking import VITAL_WINDOW, arm_series, arm_tracking_error
 from activecatch.planning.paths import ACCEL_LIMIT
 
-#: window before the catch time where the arm must track well (5.2: "within ~1 cm for the vital portion")
-VITAL_WINDOW = 0.2  # s
 #: sample counts of the rows of Table 5.1
 TABLE_ROWS = (2, 5, 10, 15, 20, 25, 30, 35, 40)
 
@@ -51,21 +49,6 @@ def toss_time_origin(rec) -> float:
     if rec.log.t_trigger is not None:
         return float(rec.log.t_trigger)
     return float(rec.toss.t_release)
-
-
-def arm_series(rec) -> dict[str, np.ndarray]:
-    """The arm log as arrays: t (N,), p_desired, p_actual, v_desired, a_desired (N, 3); WAM frame."""
-    arm = rec.log.arm
-    if not arm:
-        empty = np.zeros((0, 3))
-        return {"t": np.zeros(0), "p_desired": empty, "p_actual": empty, "v_desired": empty, "a_desired": empty}
-    return {
-        "t": np.array([a[0] for a in arm], float),
-        "p_desired": np.array([a[1] for a in arm], float),
-        "p_actual": np.array([a[2] for a in arm], float),
-        "v_desired": np.array([a[3] for a in arm], float),
-        "a_desired": np.array([a[4] for a in arm], float),
-    }
 
 
 def fit_time_origin(rec) -> float | None:
@@ -120,38 +103,6 @@ def catch_point_history(rec) -> dict[str, np.ndarray]:
     pts = np.array(pts)
     final = rec.log.p_catch if rec.log.p_catch is not None else pts[-1]
     out["distance_from_final"] = np.linalg.norm(pts - np.asarray(final, float), axis=1)
-    return out
-
-
-def arm_tracking_error(rec, window: float = VITAL_WINDOW) -> dict:
-    """The arm's Cartesian tracking error |p_desired - p_actual| (5.2, Fig. 5-11).
-
-    Over the last ``window`` s before the catch time (the vital portion; the
-    thesis: within about 1 cm) and over the whole log (the thesis: up to
-    ~2.5 cm per axis during the initial motion). ``p_actual`` is the forward
-    kinematics of the encoders, as the stack sees it. Without a catch time
-    the window values are None."""
-    s = arm_series(rec)
-    out: dict = {"window_s": window, "t_catch": rec.log.t_catch, "samples_in_window": 0,
-                 "max_m": None, "rms_m": None, "max_axis_m": None, "within_1cm": None,
-                 "overall_max_m": None, "overall_max_axis_m": None}
-    if len(s["t"]) == 0:
-        return out
-    e = s["p_desired"] - s["p_actual"]
-    n = np.linalg.norm(e, axis=1)
-    out["overall_max_m"] = float(n.max())
-    out["overall_max_axis_m"] = float(np.abs(e).max())
-    if rec.log.t_catch is None:
-        return out
-    tc = float(rec.log.t_catch)
-    eps = 1e-9  # time stamps are sums of float steps
-    w = (s["t"] >= tc - window - eps) & (s["t"] <= tc + eps)
-    if not w.any():
-        return out
-    out.update(samples_in_window=int(w.sum()), max_m=float(n[w].max()),
-               rms_m=float(math.sqrt(float(np.mean(n[w] ** 2)))),
-               max_axis_m=[float(x) for x in np.abs(e[w]).max(axis=0)],
-               within_1cm=bool(n[w].max() <= 0.01))
     return out
 
 

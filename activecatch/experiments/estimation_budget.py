@@ -94,6 +94,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "fit_share": rate["oracle"] - rate["true_positions"],
         "measurement_share": rate["true_positions"] - rate["eyes"],
         "modes": modes,
+        "errors": sum(modes[m]["errors"] for m in MODES),  # tosses whose simulation raised
         "toss_seeds": "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
     }
     summary["figure"] = str(_figure(summary, out))

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import backend_session, run_tosses, toss_seed
+from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seed
 
 POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
 TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
@@ -101,6 +101,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
     settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
         + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
     rates: dict[str, float] = {}
+    errors = 0
     # one Ray session for the 25 runs, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
@@ -108,6 +109,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
             res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
                              progress=progress, desc=s, backend=backend, ray_address=ray_address)
             rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
+            errors += sum(r.get("failure_mode") == ERROR_MODE for r in res)
     base = rates["base"]
     tol_mm = {a: tolerance_from_rates({v: rates[setting_name(a, v)] for v in POSITION_OFFSETS_MM}, base)
               for a in AXES}
@@ -117,6 +119,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         "base_success_rate": base, "success_rate": rates,
         "position_tolerance_mm": tol_mm, "timing_tolerance_ms": tol_ms,
         "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},
+        "errors": errors,  # tosses whose simulation raised (an "error" line in results/)
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     _plot(rates, out / "hand_tolerance.png")

@@ -141,6 +141,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
         **{f"{pol}_ci95": summarise_results(by_policy[pol])["ci95"] for pol in POLICIES},
         **{f"{pol}_errors": summarise_results(by_policy[pol])["errors"] for pol in POLICIES},
         "policies": {pol: _policy_summary(by_policy[pol]) for pol in POLICIES},
+        "errors": sum(summarise_results(by_policy[pol])["errors"] for pol in POLICIES),  # tosses that raised
         "thesis_reference": {"snatch_success": "< 10 % (5.1)", "catch_success": "70-80 % (5.2)",
                              "tolerance": "~1/2 in, < 5 ms (5.3.1)"},
     }

@@ -1,0 +1,97 @@
+"""The arm's Cartesian tracking error before a catch (5.1, 5.2, Figs. 5-4 and 5-11).
+
+The thesis: "the error remains within 1 cm during the later half of the
+'snatching' attempt after time was given for the adaptation to determine good
+parameters and where positioning accuracy is vital" (5.1), with up to ~2.5 cm
+on one axis during the initial motion; and "the Adaptive Controllers, which
+yielded small tracking error, were vital to the success of the catching
+algorithms" (6.1).
+
+``arm_tracking_error(rec)`` measures one toss: |p_desired - p_actual| over the
+last ``VITAL_WINDOW`` s before the catch time, where ``p_actual`` is the forward
+kinematics of the encoders, as the stack sees it (the Catcher's 200 Hz log).
+``tracking_block(lines)`` sums it up over a campaign's result lines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: window before the catch time where the arm must track well (5.2: "within ~1 cm for the vital portion")
+VITAL_WINDOW = 0.2  # s
+#: the thesis's tracking error over that window (5.1)
+THESIS_ERROR = 0.01  # m
+
+
+def arm_series(rec) -> dict[str, np.ndarray]:
+    """The arm log as arrays: t (N,), p_desired, p_actual, v_desired, a_desired (N, 3); WAM frame."""
+    arm = rec.log.arm
+    if not arm:
+        empty = np.zeros((0, 3))
+        return {"t": np.zeros(0), "p_desired": empty, "p_actual": empty, "v_desired": empty, "a_desired": empty}
+    return {
+        "t": np.array([a[0] for a in arm], float),
+        "p_desired": np.array([a[1] for a in arm], float),
+        "p_actual": np.array([a[2] for a in arm], float),
+        "v_desired": np.array([a[3] for a in arm], float),
+        "a_desired": np.array([a[4] for a in arm], float),
+    }
+
+
+def arm_tracking_error(rec, window: float = VITAL_WINDOW) -> dict:
+    """The arm's Cartesian tracking error |p_desired - p_actual| of one toss (m).
+
+    Over the last ``window`` s before the catch time (``max_m``, ``rms_m``, per
+    axis ``max_axis_m``, ``within_1cm``) and over the whole log (``overall_*``).
+    Without a catch time, or without log samples in the window, the window
+    values are None."""
+    s = arm_series(rec)
+    out: dict = {"window_s": window, "samples_in_window": 0, "max_m": None, "rms_m": None, "max_axis_m": None,
+                 "within_1cm": None, "overall_max_m": None, "overall_max_axis_m": None}
+    if len(s["t"]) == 0:
+        return out
+    e = s["p_desired"] - s["p_actual"]
+    n = np.linalg.norm(e, axis=1)
+    out["overall_max_m"] = float(n.max())
+    out["overall_max_axis_m"] = float(np.abs(e).max())
+    if rec.log.t_catch is None:
+        return out
+    tc = float(rec.log.t_catch)
+    eps = 1e-9  # time stamps are sums of float steps
+    w = (s["t"] >= tc - window - eps) & (s["t"] <= tc + eps)
+    if not w.any():
+        return out
+    out.update(samples_in_window=int(w.sum()), max_m=float(n[w].max()),
+               rms_m=float(math.sqrt(float(np.mean(n[w] ** 2)))),
+               max_axis_m=[float(x) for x in np.abs(e[w]).max(axis=0)],
+               within_1cm=bool(n[w].max() <= THESIS_ERROR))
+    return out
+
+
+def _spread(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0, "median_m": None, "p90_m": None}
+    v = np.asarray(values, float)
+    return {"n": int(len(v)), "median_m": float(np.median(v)), "p90_m": float(np.percentile(v, 90))}
+
+
+def tracking_block(lines) -> dict:
+    """The tracking error of a campaign's result lines: over the tosses with a window
+    (a catch time and log samples before it), the median and 90th percentile of each
+    toss's worst error in the window (``max``) and of its RMS (``rms``), and the
+    fraction of tosses whose worst error stayed within the thesis's 1 cm; the worst
+    error also for the caught and the missed tosses apart. Lines without the field
+    (written before it existed, or raised) are left out."""
+    rows = [r for r in lines if (r.get("arm_tracking_error") or {}).get("max_m") is not None]
+    worst = [r["arm_tracking_error"]["max_m"] for r in rows]
+    return {
+        "window_s": VITAL_WINDOW,
+        "tosses": len(rows),
+        "max": _spread(worst),
+        "rms": _spread([r["arm_tracking_error"]["rms_m"] for r in rows]),
+        "within_1cm": float(np.mean([w <= THESIS_ERROR for w in worst])) if rows else None,
+        "max_caught": _spread([r["arm_tracking_error"]["max_m"] for r in rows if r["caught"]]),
+        "max_missed": _spread([r["arm_tracking_error"]["max_m"] for r in rows if not r["caught"]]),
+    }
