@@ -50,6 +50,18 @@ def test_bad_arguments(tmp_path):
         run_campaign(0, 0, "thesis", 1, tmp_path)
     with pytest.raises(ValueError, match="workers"):
         run_campaign(2, 0, "thesis", 0, tmp_path)
+    with pytest.raises(ValueError, match="non-negative"):
+        run_campaign(2, -1, "thesis", 1, tmp_path)
+    assert not any(tmp_path.iterdir())  # refused before anything was written
+
+
+def test_toss_seeds_are_the_toss_seed_of_each_index():
+    from activecatch.experiments.campaign import toss_seeds
+
+    assert toss_seeds(7, 3) == [toss_seed(7, i) for i in range(3)]
+    for tosses in (0, -2):
+        with pytest.raises(ValueError, match="tosses"):
+            toss_seeds(7, tosses)
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,12 @@ from activecatch.behaviours.catching import POLICIES
 from activecatch.experiments import hand_tolerance as ht
 
 
+def test_no_tosses_is_refused_before_any_work(tmp_path):
+    with pytest.raises(ValueError, match="tosses"):
+        ht.run(tmp_path / "x", tosses=0)
+    assert not (tmp_path / "x").exists()
+
+
 def test_settings_shift_the_aim_or_the_close_command():
     base = POLICIES["improved"]
     assert ht._policy_for("base", "improved") == base

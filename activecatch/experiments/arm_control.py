@@ -52,7 +52,7 @@ from matplotlib.figure import Figure
 
 from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
-from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
+from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
 
 #: setting -> (arm controller, its adaptation gain scale during the catch (None: no adaptation), prior)
 SETTINGS: dict[str, tuple[str, float | None, str]] = {
@@ -114,14 +114,7 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
     fig = Figure(figsize=(12.0, 4.4))
     ax0, ax1 = fig.subplots(1, 2)
     names = list(by_setting)
-    s = summary["settings"]
-    rates = [100 * s[k]["success_rate"] for k in names]
-    lo = [100 * (s[k]["success_rate"] - s[k]["ci95"][0]) for k in names]
-    hi = [100 * (s[k]["ci95"][1] - s[k]["success_rate"]) for k in names]
-    ax0.bar(range(len(names)), rates, yerr=[lo, hi], capsize=4, color="tab:blue")
-    ax0.set_xticks(range(len(names)), [LABELS[k] for k in names], fontsize=7)
-    ax0.set_ylabel("caught (%), 95 % interval")
-    ax0.set_ylim(0, 105)
+    rate_bars(ax0, [summary["settings"][k] for k in names], [LABELS[k] for k in names])
     ax0.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses (seed {summary['seed']})", fontsize=9)
     worst = [[100 * r["arm_tracking_error"]["max_m"] for r in by_setting[k]
               if (r.get("arm_tracking_error") or {}).get("max_m") is not None] for k in names]
@@ -144,11 +137,9 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     from activecatch.behaviours.catching import policy as get_policy
 
     get_policy(policy)  # an unknown policy fails before any work
-    if int(tosses) <= 0:
-        raise ValueError(f"tosses must be positive, got {tosses}")
+    seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
-    seeds = [toss_seed(seed, i) for i in range(int(tosses))]
     # one Ray session for every setting, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)

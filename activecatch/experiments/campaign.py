@@ -58,6 +58,14 @@ def toss_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1, dtype=np.uint32)[0])
 
 
+def toss_seeds(seed: int, tosses: int) -> list[int]:
+    """The toss seeds of a run of ``tosses`` tosses with seed ``seed`` (``toss_seed`` of
+    each index); ``ValueError`` unless ``tosses`` is positive and ``seed`` non-negative."""
+    if int(tosses) <= 0:
+        raise ValueError(f"tosses must be positive, got {tosses}")
+    return [toss_seed(seed, i) for i in range(int(tosses))]
+
+
 def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
     """Wilson score interval for k successes in n trials:
     (p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n), p = k/n."""
@@ -336,20 +344,28 @@ def summarise_results(results: list[dict]) -> dict:
     }
 
 
+def rate_bars(ax, summaries: list[dict], labels: list[str], color="tab:blue") -> None:
+    """Bars of the success rates of ``summaries`` (``summarise_results``) with their
+    Wilson 95 % intervals, in %, on the matplotlib axes ``ax``."""
+    rates = [100 * s["success_rate"] for s in summaries]
+    lo = [100 * (s["success_rate"] - s["ci95"][0]) for s in summaries]
+    hi = [100 * (s["ci95"][1] - s["success_rate"]) for s in summaries]
+    ax.bar(range(len(summaries)), rates, yerr=[lo, hi], capsize=4, color=color)
+    ax.set_xticks(range(len(summaries)), labels, fontsize=7 if len(summaries) > 4 else None)
+    ax.set_ylabel("caught (%), 95 % interval")
+    ax.set_ylim(0, 105)
+
+
 def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, progress: bool = True,
                  backend: str = "processes", ray_address: str | None = None) -> dict:
     """N seeded tosses of ``policy`` on W processes (or W at a time on Ray: ``run_tosses``);
     writes ``results.jsonl`` and ``summary.json`` in ``out_dir`` and returns the summary (5.2)."""
     tosses, seed, workers = int(tosses), int(seed), int(workers)
     check_policy(policy)
-    if tosses <= 0:
-        raise ValueError(f"tosses must be positive, got {tosses}")
+    seeds = toss_seeds(seed, tosses)
     if workers <= 0:
         raise ValueError(f"workers must be positive, got {workers}")
-    if seed < 0:
-        raise ValueError(f"seed must be non-negative, got {seed}")
     out = Path(out_dir)
-    seeds = [toss_seed(seed, i) for i in range(tosses)]
     with backend_session(backend, workers, ray_address):  # joined before anything is written
         out.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()  # speed report only

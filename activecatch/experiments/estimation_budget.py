@@ -32,7 +32,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
+from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
 
 MODES = ("oracle", "true_positions", "eyes")
 
@@ -48,13 +48,8 @@ def budget_worker(seed: int, policy: str, mode: str) -> dict:
 def _figure(summary: dict, out: Path) -> Path:
     fig = Figure(figsize=(6.0, 3.6))
     ax = fig.subplots()
-    rates = [100 * summary["modes"][m]["success_rate"] for m in MODES]
-    lo = [100 * (summary["modes"][m]["success_rate"] - summary["modes"][m]["ci95"][0]) for m in MODES]
-    hi = [100 * (summary["modes"][m]["ci95"][1] - summary["modes"][m]["success_rate"]) for m in MODES]
-    ax.bar(range(len(MODES)), rates, yerr=[lo, hi], capsize=4, color=["tab:green", "tab:blue", "tab:orange"])
-    ax.set_xticks(range(len(MODES)), ["true flight", "true positions", "the eyes"])
-    ax.set_ylabel("caught (%), 95 % interval")
-    ax.set_ylim(0, 105)
+    rate_bars(ax, [summary["modes"][m] for m in MODES], ["true flight", "true positions", "the eyes"],
+              color=["tab:green", "tab:blue", "tab:orange"])
     ax.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses (seed {summary['seed']})", fontsize=9)
     fig.tight_layout()
     path = out / "estimation_budget.png"
@@ -69,11 +64,9 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     from activecatch.behaviours.catching import policy as get_policy
 
     get_policy(policy)  # an unknown policy fails before any work
-    if int(tosses) <= 0:
-        raise ValueError(f"tosses must be positive, got {tosses}")
+    seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
-    seeds = [toss_seed(seed, i) for i in range(int(tosses))]
     modes = {}
     # one Ray session for the three runs, joined before anything is written
     with backend_session(backend, workers, ray_address):

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seed
+from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seeds
 
 POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
 TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
@@ -96,8 +96,8 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
     """Every setting on the same ``tosses`` seeded oracle tosses (module docstring), on
     ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
     ``results/{setting}.jsonl``, ``summary.json`` and ``hand_tolerance.png``."""
+    seeds = toss_seeds(seed, tosses)
     out = Path(out_dir)
-    seeds = [toss_seed(seed, i) for i in range(tosses)]
     settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
         + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
     rates: dict[str, float] = {}

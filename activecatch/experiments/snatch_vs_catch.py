@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seed
+from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seeds
 from activecatch.experiments.repeatability import repeatability
 
 POLICIES = ("snatch", "thesis")
@@ -120,10 +120,8 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
     """Both policies on the same ``tosses`` seeded tosses, on ``backend``
     (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
     ``{snatch,thesis}/results.jsonl``, ``summary.json`` and ``snatch_vs_catch.png``."""
-    if int(tosses) <= 0:
-        raise ValueError(f"tosses must be positive, got {tosses}")
+    seeds = toss_seeds(seed, tosses)
     out = Path(out_dir)
-    seeds = [toss_seed(seed, i) for i in range(int(tosses))]
     # one Ray session for both policies, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
