@@ -114,6 +114,7 @@ def test_the_experiment_runs_every_setting_on_the_same_toss(arm_run):
     assert {k: v for k, v in ref.items() if k in own} == {k: v for k, v in own.items() if k in ref}
     assert set(s["paired"]) == set(ac.SETTINGS) - {s["paired_reference"]}
     assert s["within_1cm"] == {k: s["settings"][k]["arm_tracking"]["within_1cm"] for k in ac.SETTINGS}
+    assert all(s["settings"][k]["repeatability"]["tosses"] == 1 for k in ac.SETTINGS)
     assert (out / "arm_control.png").stat().st_size > 0
     assert json.loads((out / "summary.json").read_text())["experiment"] == "arm-control"
 

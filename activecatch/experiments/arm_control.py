@@ -53,6 +53,7 @@ from matplotlib.figure import Figure
 from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
+from activecatch.experiments.repeatability import repeatability
 
 #: setting -> (arm controller, its adaptation gain scale during the catch (None: no adaptation), prior)
 SETTINGS: dict[str, tuple[str, float | None, str]] = {
@@ -147,7 +148,8 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
                                     fn=partial(arm_control_worker, setting=k), progress=progress, desc=k,
                                     backend=backend, ray_address=ray_address)
                       for k in SETTINGS}
-    settings = {k: summarise_results(v) for k, v in by_setting.items()}
+    # each setting also counted as the thesis counted its 53 of 75 (5.2)
+    settings = {k: {**summarise_results(v), "repeatability": repeatability(v)} for k, v in by_setting.items()}
     reference = reference_setting(policy)
     summary = {
         "experiment": "arm-control",
