@@ -27,8 +27,14 @@ def best_of(n, fn):
     return max(fn() for _ in range(n))
 
 
-def bare_physics() -> float:
+def bare_physics(fluid: bool = True, contacts: bool = True) -> float:
+    """``mj_step`` alone; ``fluid=False`` turns off the air (the ball's drag, and the
+    fluid forces MuJoCo then works out for every body), ``contacts=False`` collisions."""
     model = load_model()
+    if not fluid:
+        model.opt.density = model.opt.viscosity = 0.0
+    if not contacts:
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     data = mujoco.MjData(model)
     steps = int(SIM_SECONDS / model.opt.timestep)
     t0 = time.perf_counter()
@@ -95,6 +101,10 @@ def render_fps(frames: int = 60) -> float:
 if __name__ == "__main__":
     print(f"MUJOCO_GL={os.environ['MUJOCO_GL']}, mujoco {mujoco.__version__}, numpy {np.__version__}")
     print(f"bare MuJoCo stepping of the lab (0.5 ms step):        {best_of(3, bare_physics):6.1f} x real time")
+    print(f"  the same without the air:                           "
+          f"{best_of(3, lambda: bare_physics(fluid=False)):6.1f} x real time")
+    print(f"  the same without the air and without contacts:      "
+          f"{best_of(3, lambda: bare_physics(fluid=False, contacts=False)):6.1f} x real time")
     print(f"twin step + sensor sampling, no blocks:               {best_of(3, runtime_bare_loop):6.1f} x real time")
     print(f"twin + runtime + Python servos (7 joints at 2 kHz):   {best_of(3, runtime_with_servos):6.1f} x real time")
     print(f"twin + device servos + 200 Hz arm loop (campaigns):   {best_of(3, runtime_with_device_servos):6.1f} x real time")
