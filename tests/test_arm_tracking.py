@@ -106,7 +106,7 @@ def test_the_experiment_runs_every_setting_on_the_same_toss(arm_run):
     assert len({ln["toss_seed"] for ln in lines.values()}) == 1
     for k, ln in lines.items():
         assert ln["arm_setting"] == k and "error" not in ln
-        assert (ln["arm_controller"], ln["arm_prior"]) == (ac.SETTINGS[k][0], ac.SETTINGS[k][2])
+        assert (ln["arm_controller"], ln["arm_prior"]) == (ac.SETTINGS[k].controller, ac.SETTINGS[k].prior)
     # the reference is the thesis policy as written: the campaign's own line for that toss
     assert s["paired_reference"] == "adaptive_catch_gains" == ac.reference_setting("thesis")
     own = json.loads(json.dumps(catch_worker(lines["pd"]["toss_seed"], "thesis")))
@@ -117,6 +117,42 @@ def test_the_experiment_runs_every_setting_on_the_same_toss(arm_run):
     assert all(s["settings"][k]["repeatability"]["tosses"] == 1 for k in ac.SETTINGS)
     assert (out / "arm_control.png").stat().st_size > 0
     assert json.loads((out / "summary.json").read_text())["experiment"] == "arm-control"
+
+
+def test_the_adaptation_can_stop_at_the_catch_time(monkeypatch):
+    import dataclasses
+
+    from activecatch.behaviours.catching import policy
+    from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
+    from activecatch.experiments import catch
+    from activecatch.experiments.campaign import toss_seed
+
+    seen = []
+    make = catch.make_arm_controller
+
+    def spied(*args):
+        c = make(*args)
+        step = c.step
+
+        def recorded(t, *x):
+            tau = step(t, *x)
+            seen.append((t, c.adaptation_gain, c.a_hat.copy()))
+            return tau
+
+        c.step = recorded
+        return c
+
+    monkeypatch.setattr(catch, "make_arm_controller", spied)
+    pol = dataclasses.replace(policy("thesis"), adaptation_gain_after_catch=0.0)
+    rec = catch.simulate_catch(toss_seed(5, 0), "thesis", record=False, policy_obj=pol)
+    t_trigger, t_catch = rec.log.t_trigger, rec.log.t_catch
+    assert t_catch is not None
+    # the trigger's sample reaches the arm block a vision latency (~35 ms) after its time stamp
+    during = [g for t, g, _ in seen if t_trigger + 0.1 < t < t_catch]
+    after = [(g, a) for t, g, a in seen if t >= t_catch]
+    assert during and all(g == CATCH_GAIN_SCALE for g in during)  # 4.1.2's large gains through the flight
+    assert after and all(g == 0.0 for g, _ in after)
+    assert all(np.array_equal(a, after[0][1]) for _, a in after)  # and no adaptation from the catch time on
 
 
 def test_bad_arguments_are_refused_before_any_work(tmp_path):

@@ -133,6 +133,9 @@ class CatchPolicy:
     replan_alpha_factor: float = 0.9
     initial_motion_time: float = 0.35  # s to the first target of 4.3
     catch_adaptation_gain: float = 5.0  # scale of the arm's adaptation gains during the catch (4.1.2)
+    # the scale from the catch time on, while the hand matches and brakes with the ball (4.7); None: the
+    # catch gain stays, as in the thesis (experiments.arm_control: adaptation then can shake the ball out)
+    adaptation_gain_after_catch: float | None = None
     # reduce alpha (4.5.2) also to keep the cubic within the 15 m/s^2 of 5.1
     alpha_for_acceleration: bool = True
     # in the last this-much before the catch the arm keeps its path: a new cubic
@@ -688,6 +691,8 @@ class Catcher:
                 self.log.p_catch, self.log.v_catch = plan.p_catch, plan.v_catch
                 self._post = self._post_catch_path(plan.t_catch)
                 self._set_phase(t, "matching")
+                if pol.adaptation_gain_after_catch is not None and hasattr(self.controller, "set_adaptation_gain"):
+                    self.controller.set_adaptation_gain(pol.adaptation_gain_after_catch)
         elif self.phase == "matching" and t >= self.log.t_catch + pol.post_catch.match_duration:
             self._set_phase(t, "decelerating")
 

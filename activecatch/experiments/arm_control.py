@@ -21,6 +21,9 @@ algorithms" (6.1); it shows no catches with another arm controller.
 ``feedforward``
     the same law with its prior held fixed, no adaptation (3.1.2's feed-forward
     controller, applied to the arm);
+``adaptive_catch_gains_until_catch``
+    the first, with the adaptation stopped at the catch time, while the hand
+    matches the ball and brakes with it (4.7; ``CatchPolicy.adaptation_gain_after_catch``);
 ``adaptive_catch_gains_cad_prior``, ``feedforward_cad_prior``
     the first and the third, started from a CAD prior (``catch.wam_prior("cad")``:
     the links' masses and inertias, no rotor armature, no joint friction) instead
@@ -46,6 +49,7 @@ import json
 import os
 from functools import partial
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -55,18 +59,26 @@ from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
 from activecatch.experiments.repeatability import repeatability
 
-#: setting -> (arm controller, its adaptation gain scale during the catch (None: no adaptation), prior)
-SETTINGS: dict[str, tuple[str, float | None, str]] = {
-    "adaptive_catch_gains": ("adaptive", CATCH_GAIN_SCALE, "model"),
-    "adaptive_nominal_gains": ("adaptive", 1.0, "model"),
-    "feedforward": ("feedforward", None, "model"),
-    "adaptive_catch_gains_cad_prior": ("adaptive", CATCH_GAIN_SCALE, "cad"),
-    "feedforward_cad_prior": ("feedforward", None, "cad"),
-    "pd": ("pd", None, "model"),
+class ArmSetting(NamedTuple):
+    controller: str  # catch.ARM_CONTROLLERS
+    catch_gain: float | None  # the adaptation gain scale from the trigger on (None: the policy's; no adaptation)
+    prior: str  # catch.ARM_PRIORS
+    gain_after_catch: float | None = None  # the scale from the catch time on (None: the catch gain stays)
+
+
+SETTINGS: dict[str, ArmSetting] = {
+    "adaptive_catch_gains": ArmSetting("adaptive", CATCH_GAIN_SCALE, "model"),
+    "adaptive_nominal_gains": ArmSetting("adaptive", 1.0, "model"),
+    "feedforward": ArmSetting("feedforward", None, "model"),
+    "adaptive_catch_gains_cad_prior": ArmSetting("adaptive", CATCH_GAIN_SCALE, "cad"),
+    "feedforward_cad_prior": ArmSetting("feedforward", None, "cad"),
+    "adaptive_catch_gains_until_catch": ArmSetting("adaptive", CATCH_GAIN_SCALE, "model", gain_after_catch=0.0),
+    "pd": ArmSetting("pd", None, "model"),
 }
 LABELS = {"adaptive_catch_gains": f"adaptive\ngains x{CATCH_GAIN_SCALE:g}", "adaptive_nominal_gains": "adaptive\ngains x1",
           "feedforward": "feed-\nforward", "adaptive_catch_gains_cad_prior": f"adaptive x{CATCH_GAIN_SCALE:g}\nCAD prior",
-          "feedforward_cad_prior": "feed-forward\nCAD prior", "pd": "PD"}
+          "feedforward_cad_prior": "feed-forward\nCAD prior",
+          "adaptive_catch_gains_until_catch": f"adaptive x{CATCH_GAIN_SCALE:g}\nuntil the catch", "pd": "PD"}
 
 
 def reference_setting(policy: str) -> str:
@@ -74,9 +86,10 @@ def reference_setting(policy: str) -> str:
     identified arm with the policy's own catch gain (the first setting if none is)."""
     from activecatch.behaviours.catching import policy as get_policy
 
-    gain = get_policy(policy).catch_adaptation_gain
-    for k, (controller, g, prior) in SETTINGS.items():
-        if controller == "adaptive" and prior == "model" and g == gain:
+    pol = get_policy(policy)
+    for k, a in SETTINGS.items():
+        if (a.controller, a.prior, a.catch_gain, a.gain_after_catch) == (
+                "adaptive", "model", pol.catch_adaptation_gain, pol.adaptation_gain_after_catch):
             return k
     return next(iter(SETTINGS))
 
@@ -86,11 +99,11 @@ def arm_control_worker(seed: int, policy: str, setting: str) -> dict:
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.experiments.catch import simulate_catch, summarise
 
-    controller, gain, prior = SETTINGS[setting]
+    a = SETTINGS[setting]
     pol = get_policy(policy)
-    if gain is not None:
-        pol = dataclasses.replace(pol, catch_adaptation_gain=gain)
-    rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=controller, arm_prior=prior)
+    if a.catch_gain is not None:
+        pol = dataclasses.replace(pol, catch_adaptation_gain=a.catch_gain, adaptation_gain_after_catch=a.gain_after_catch)
+    rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=a.controller, arm_prior=a.prior)
     return {**summarise(rec), "arm_setting": setting}
 
 
