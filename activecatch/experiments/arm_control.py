@@ -21,22 +21,22 @@ algorithms" (6.1); it shows no catches with another arm controller.
 ``feedforward``
     the same law with its prior held fixed, no adaptation (3.1.2's feed-forward
     controller, applied to the arm);
-``adaptive_catch_gains_until_catch``
-    the first, with the adaptation stopped at the catch time, while the hand
-    matches the ball and brakes with it (4.7; ``CatchPolicy.adaptation_gain_after_catch``);
 ``adaptive_catch_gains_cad_prior``, ``feedforward_cad_prior``
     the first and the third, started from a CAD prior (``catch.wam_prior("cad")``:
     the links' masses and inertias, no rotor armature, no joint friction) instead
     of the arm as identified, which the others start from: what adaptation buys
     when the prior is wrong;
+``adaptive_catch_gains_until_catch``
+    the first, with the adaptation stopped at the catch time, while the hand
+    matches the ball and brakes with it (4.7; ``CatchPolicy.adaptation_gain_after_catch``);
 ``pd``
     joint PD with the prior's gravity torque, the same K_P and K_D.
 
 and measures the catch rate and the Cartesian tracking error in the last 0.2 s
 before the catch (``arm_tracking``). On the same tosses the settings can be
 compared toss by toss: ``paired`` counts, against the policy as written
-(``reference_setting``), the tosses
-only one of the two caught, with the exact two-sided McNemar test on them.
+(``reference_setting``), the tosses only one of the two caught, with the exact
+two-sided McNemar test on them.
 Writes ``{setting}/results.jsonl``, ``summary.json`` and ``arm_control.png``.
 The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 (``campaign.run_tosses``); both give the same lines.
@@ -59,9 +59,12 @@ from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
 from activecatch.experiments.repeatability import repeatability
 
+
 class ArmSetting(NamedTuple):
+    """How the arm is controlled in one setting of the experiment."""
+
     controller: str  # catch.ARM_CONTROLLERS
-    catch_gain: float | None  # the adaptation gain scale from the trigger on (None: the policy's; no adaptation)
+    catch_gain: float | None  # the adaptation gain scale from the trigger on (None: a controller that does not adapt)
     prior: str  # catch.ARM_PRIORS
     gain_after_catch: float | None = None  # the scale from the catch time on (None: the catch gain stays)
 
