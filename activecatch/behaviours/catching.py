@@ -448,9 +448,7 @@ class Catcher:
                 if self.trigger.update(s.t, p):
                     self.log.t_trigger = s.t
                     self._set_phase(t, "tracking")
-                    if hasattr(self.controller, "set_adaptation_gain"):
-                        # large adaptation gains for the catch (4.1.2)
-                        self.controller.set_adaptation_gain(self.policy.catch_adaptation_gain)
+                    self._set_arm_adaptation(self.policy.catch_adaptation_gain)  # large gains for the catch (4.1.2)
                 else:
                     continue
             if self.log.t_catch is not None and s.t > self.log.t_catch:
@@ -479,6 +477,11 @@ class Catcher:
         return _PredictedPath(self.fit)
 
     # ---------------------------------------------------------------- phases
+    def _set_arm_adaptation(self, scale: float) -> None:
+        """Scale the arm controller's adaptation gains, if it adapts (PD does not)."""
+        if hasattr(self.controller, "set_adaptation_gain"):
+            self.controller.set_adaptation_gain(scale)
+
     def _set_phase(self, t: float, name: str) -> None:
         self.phase = name
         self.log.phase.append((t, name))
@@ -691,8 +694,8 @@ class Catcher:
                 self.log.p_catch, self.log.v_catch = plan.p_catch, plan.v_catch
                 self._post = self._post_catch_path(plan.t_catch)
                 self._set_phase(t, "matching")
-                if pol.adaptation_gain_after_catch is not None and hasattr(self.controller, "set_adaptation_gain"):
-                    self.controller.set_adaptation_gain(pol.adaptation_gain_after_catch)
+                if pol.adaptation_gain_after_catch is not None:
+                    self._set_arm_adaptation(pol.adaptation_gain_after_catch)
         elif self.phase == "matching" and t >= self.log.t_catch + pol.post_catch.match_duration:
             self._set_phase(t, "decelerating")
 

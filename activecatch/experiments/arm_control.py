@@ -56,7 +56,8 @@ from matplotlib.figure import Figure
 
 from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
-from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, run_tosses, summarise_results,
+                                              toss_seeds)
 from activecatch.experiments.repeatability import repeatability
 
 
@@ -183,7 +184,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "thesis_reference": {"tracking": "within 1 cm over the vital last part of a catch (5.1)",
                              "controller": "adaptive, large adaptation gains during the catch (4.1.2); "
                                            "'vital to the success of the catching algorithms' (6.1)"},
-        "toss_seeds": "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
+        "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, by_setting, out))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -58,6 +58,10 @@ def toss_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence(seed, spawn_key=(index,)).generate_state(1, dtype=np.uint32)[0])
 
 
+#: how a toss's seed follows from its run's seed and its index, as summaries state it
+TOSS_SEED_RULE = "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]"
+
+
 def toss_seeds(seed: int, tosses: int) -> list[int]:
     """The toss seeds of a run of ``tosses`` tosses with seed ``seed`` (``toss_seed`` of
     each index); ``ValueError`` unless ``tosses`` is positive and ``seed`` non-negative."""
@@ -384,7 +388,7 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         seed=seed,
         workers=workers,
         backend=backend,
-        toss_seeds="toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
+        toss_seeds=TOSS_SEED_RULE,
         results="results.jsonl",
         figure="difficulty.png",
     )

@@ -32,7 +32,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import backend_session, rate_bars, run_tosses, summarise_results, toss_seeds
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, run_tosses, summarise_results,
+                                              toss_seeds)
 
 MODES = ("oracle", "true_positions", "eyes")
 
@@ -88,7 +89,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "measurement_share": rate["true_positions"] - rate["eyes"],
         "modes": modes,
         "errors": sum(modes[m]["errors"] for m in MODES),  # tosses whose simulation raised
-        "toss_seeds": "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]",
+        "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -128,6 +128,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
         by_policy = {pol: run_tosses(seeds, pol, workers, out / pol / "results.jsonl", fn=compare_worker,
                                      progress=progress, desc=pol, backend=backend, ray_address=ray_address)
                      for pol in POLICIES}
+    policies = {pol: _policy_summary(by_policy[pol]) for pol in POLICIES}
     summary = {
         "experiment": "snatch-vs-catch",
         "seed": int(seed),
@@ -135,11 +136,11 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
         "backend": backend,
         "tolerance_m": TOLERANCE,
         "offsets_ms": list(OFFSETS_MS),
-        **{f"{pol}_success_rate": summarise_results(by_policy[pol])["success_rate"] for pol in POLICIES},
-        **{f"{pol}_ci95": summarise_results(by_policy[pol])["ci95"] for pol in POLICIES},
-        **{f"{pol}_errors": summarise_results(by_policy[pol])["errors"] for pol in POLICIES},
-        "policies": {pol: _policy_summary(by_policy[pol]) for pol in POLICIES},
-        "errors": sum(summarise_results(by_policy[pol])["errors"] for pol in POLICIES),  # tosses that raised
+        **{f"{pol}_success_rate": policies[pol]["success_rate"] for pol in POLICIES},
+        **{f"{pol}_ci95": policies[pol]["ci95"] for pol in POLICIES},
+        **{f"{pol}_errors": policies[pol]["errors"] for pol in POLICIES},
+        "policies": policies,
+        "errors": sum(policies[pol]["errors"] for pol in POLICIES),  # tosses that raised
         "thesis_reference": {"snatch_success": "< 10 % (5.1)", "catch_success": "70-80 % (5.2)",
                              "tolerance": "~1/2 in, < 5 ms (5.3.1)"},
     }
