@@ -51,6 +51,8 @@ def _positive_int(text: str) -> int:
 
 POLICY_CHOICES = ("thesis", "improved", "snatch")
 ARM_CONTROLLER_CHOICES = ("adaptive", "feedforward", "pd")  # experiments.catch.ARM_CONTROLLERS
+#: the experiments that throw seeded tosses through ``campaign.run_tosses`` (--tosses, --workers, --backend)
+TOSS_EXPERIMENTS = "snatch-vs-catch, hand-tolerance, estimation-budget, arm-control, toss-speed"
 
 
 def _add_backend_options(parser: argparse.ArgumentParser, what: str) -> None:
@@ -101,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
     catch.add_argument("--out", type=_out_dir, default=Path("out/catch"), help="output folder")
     catch.add_argument("--arm-controller", choices=ARM_CONTROLLER_CHOICES, default="adaptive",
                        help="the WAM's controller (2.1.1): adaptive, feed-forward (the prior, fixed) or PD")
+    catch.add_argument("--toss-band", default=None, metavar="BAND",
+                       help="throw from one of experiment toss-speed's bands (e.g. 3.0-3.5m, flat-12-18deg) "
+                            "instead of the thesis's 1.5-2.5 m")
+    catch.add_argument("--true-flight", action="store_true",
+                       help="give the catcher the ball's true flight at the release instead of the eyes' fit")
     catch.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
 
     camp = sub.add_parser("campaign", help="N seeded catches on W processes: success rate and misses by mode (5.2)")
@@ -130,15 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--objects", type=_positive_int, default=None,
                      help="number of floor objects (grasp-sort only)")
     exp.add_argument("--tosses", type=_positive_int, default=None,
-                     help="number of seeded tosses (snatch-vs-catch, hand-tolerance, estimation-budget, arm-control)")
+                     help=f"number of seeded tosses ({TOSS_EXPERIMENTS})")
     exp.add_argument("--policy", choices=POLICY_CHOICES, default=None,
-                     help="catching policy (hand-tolerance, estimation-budget, arm-control; each has its default)")
+                     help="catching policy (the experiments above but snatch-vs-catch; each has its default)")
     exp.add_argument("--workers", type=_positive_int, default=None,
-                     help="worker processes, or tosses in flight on Ray (snatch-vs-catch, hand-tolerance, "
-                          "estimation-budget, arm-control)")
+                     help=f"worker processes, or tosses in flight on Ray ({TOSS_EXPERIMENTS})")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
-    _add_backend_options(exp, "the tosses (snatch-vs-catch, hand-tolerance, estimation-budget, arm-control)")
+    _add_backend_options(exp, f"the tosses ({TOSS_EXPERIMENTS})")
     return parser
 
 
@@ -233,11 +239,21 @@ def _catch(args) -> int:
     from activecatch.experiments.catch import simulate_catch, summarise
     from activecatch.experiments.catch_plots import table_5_1_rows, write_catch_figures
 
+    thrower = None
+    if args.toss_band is not None:
+        from activecatch.experiments.toss_speed import band_thrower
+
+        try:
+            thrower = band_thrower(args.toss_band)
+        except ValueError as err:
+            raise CliError(f"activecatch catch: {err}") from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     video = None if args.no_video else out / "catch.mp4"
-    rec = simulate_catch(args.seed, args.policy, video_path=video, arm_controller=args.arm_controller)
+    rec = simulate_catch(args.seed, args.policy, video_path=video, arm_controller=args.arm_controller,
+                         thrower=thrower, oracle=args.true_flight)
     summary = summarise(rec)
+    summary["toss_band"], summary["true_flight"] = args.toss_band, args.true_flight
     summary["fit_constants_table"] = table_5_1_rows(rec)
     summary["figures"] = [Path(f).name for f in write_catch_figures(rec, out)]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

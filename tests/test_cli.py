@@ -45,6 +45,9 @@ def run_cli(*args):
     ["experiment", "grasp-sort", "--out", "/tmp/x", "--policy", "thesis"],
     ["experiment", "snatch-vs-catch", "--out", "/tmp/x", "--policy", "thesis"],
     ["catch", "--arm-controller", "pid"],
+    ["catch", "--toss-band", "4.0-5.0m", "--out", "/tmp/x"],
+    ["experiment", "toss-speed", "--out", "/tmp/x", "--tosses", "0"],
+    ["experiment", "toss-speed", "--out", "/tmp/x", "--objects", "3"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -53,7 +56,7 @@ def test_bad_input_exits_2_with_one_line(args):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control"])
+@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control", "toss-speed"])
 def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
     import functools
 
@@ -111,6 +114,26 @@ def test_catch_passes_the_arm_controller(tmp_path, monkeypatch):
     with pytest.raises(Stop):
         main(["catch", "--seed", "3", "--arm-controller", "pd", "--out", str(tmp_path), "--no-video"])
     assert seen["arm_controller"] == "pd" and seen["seed"] == 3
+    assert seen["thrower"] is None and seen["oracle"] is False  # the thesis's tosses, the eyes' fit
+
+
+def test_catch_throws_from_a_toss_band(tmp_path, monkeypatch):
+    from activecatch.experiments import catch
+    from activecatch.experiments.toss_speed import band_thrower
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake(seed, policy, **kw):
+        seen.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(catch, "simulate_catch", fake)
+    with pytest.raises(Stop):
+        main(["catch", "--seed", "3", "--toss-band", "3.0-3.5m", "--true-flight", "--out", str(tmp_path), "--no-video"])
+    assert seen["thrower"] == band_thrower("3.0-3.5m") and seen["oracle"] is True
 
 
 def test_the_arm_controller_choices_are_the_catchs():
@@ -214,3 +237,11 @@ def test_campaign_writes_results_and_summary(tmp_path, capsys):
     arm = summary["arm_tracking"]
     assert arm["tosses"] == arm["max"]["n"] == 1 and 0 < arm["max"]["median_m"] < 0.05
     assert "arm tracking error in the last 0.2 s" in out
+
+
+def test_the_toss_experiments_named_in_the_help_are_those_that_take_tosses():
+    from activecatch.cli import TOSS_EXPERIMENTS
+    from activecatch.experiments import EXPERIMENTS, load
+
+    takes = {n for n in EXPERIMENTS if "tosses" in inspect.signature(load(n).run).parameters}
+    assert set(TOSS_EXPERIMENTS.split(", ")) == takes

@@ -56,8 +56,8 @@ from matplotlib.figure import Figure
 
 from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
-from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, run_tosses, summarise_results,
-                                              toss_seeds)
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, rate_bars, run_tosses,
+                                              summarise_results, toss_seeds)
 from activecatch.experiments.repeatability import repeatability
 
 
@@ -109,23 +109,6 @@ def arm_control_worker(seed: int, policy: str, setting: str) -> dict:
         pol = dataclasses.replace(pol, catch_adaptation_gain=a.catch_gain, adaptation_gain_after_catch=a.gain_after_catch)
     rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=a.controller, arm_prior=a.prior)
     return {**summarise(rec), "arm_setting": setting}
-
-
-def paired(reference: list[dict], other: list[dict]) -> dict:
-    """Toss-by-toss comparison of two runs of the same seeds: how many both caught,
-    only one of them, neither; and the exact two-sided McNemar p-value (a binomial
-    test of the discordant tosses at 1/2; 1.0 when there are none)."""
-    from scipy.stats import binomtest
-
-    if [r["toss_seed"] for r in reference] != [r["toss_seed"] for r in other]:
-        raise ValueError("paired runs must hold the same toss seeds in the same order")
-    a = np.array([bool(r["caught"]) for r in reference])
-    b = np.array([bool(r["caught"]) for r in other])
-    only_ref, only_other = int(np.sum(a & ~b)), int(np.sum(~a & b))
-    n = only_ref + only_other
-    return {"both": int(np.sum(a & b)), "only_reference": only_ref, "only_this": only_other,
-            "neither": int(np.sum(~a & ~b)),
-            "mcnemar_p": 1.0 if n == 0 else float(binomtest(only_other, n, 0.5).pvalue)}
 
 
 def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path:

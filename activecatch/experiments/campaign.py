@@ -348,6 +348,23 @@ def summarise_results(results: list[dict]) -> dict:
     }
 
 
+def paired(reference: list[dict], other: list[dict]) -> dict:
+    """Toss-by-toss comparison of two runs of the same seeds: how many both caught,
+    only one of them, neither; and the exact two-sided McNemar p-value (a binomial
+    test of the discordant tosses at 1/2; 1.0 when there are none)."""
+    from scipy.stats import binomtest
+
+    if [r["toss_seed"] for r in reference] != [r["toss_seed"] for r in other]:
+        raise ValueError("paired runs must hold the same toss seeds in the same order")
+    a = np.array([bool(r["caught"]) for r in reference])
+    b = np.array([bool(r["caught"]) for r in other])
+    only_ref, only_other = int(np.sum(a & ~b)), int(np.sum(~a & b))
+    n = only_ref + only_other
+    return {"both": int(np.sum(a & b)), "only_reference": only_ref, "only_this": only_other,
+            "neither": int(np.sum(~a & ~b)),
+            "mcnemar_p": 1.0 if n == 0 else float(binomtest(only_other, n, 0.5).pvalue)}
+
+
 def rate_bars(ax, summaries: list[dict], labels: list[str], color="tab:blue") -> None:
     """Bars of the success rates of ``summaries`` (``summarise_results``) with their
     Wilson 95 % intervals, in %, on the matplotlib axes ``ax``."""

@@ -49,7 +49,7 @@ from activecatch.control.talon_servo import TalonServo
 from activecatch.experiments.arm_tracking import arm_tracking_error
 from activecatch.geometry import stereo
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
-from activecatch.sim.thrower import sample_toss
+from activecatch.sim.thrower import ThrowerParams, sample_toss
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
 from activecatch.sim.vision_link import TwinVisionLink, train_ball_colour, volume_training_poses
 from activecatch.vision.colour import ColourTable
@@ -290,7 +290,7 @@ class TrueFlightPath:
 def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
                    eye_errors: bool = True, oracle: bool = False, policy_obj=None,
                    true_positions: bool = False, arm_controller: str = "adaptive",
-                   arm_prior: str = "model") -> CatchRecord:
+                   arm_prior: str = "model", thrower: ThrowerParams | None = None) -> CatchRecord:
     """One toss (see the module docstring). ``oracle``: the catcher is told the
     ball's true path at the release instead of measuring it (the eyes still
     run), to measure what the arm and hand alone can do. ``true_positions``: the
@@ -304,7 +304,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     pol = policy_obj if policy_obj is not None else get_policy(policy)
     controller = make_arm_controller(arm_controller, arm_prior)  # a bad name fails before any work
     streams = toss_streams(seed)
-    toss = sample_toss(seed)
+    toss = sample_toss(seed) if thrower is None else sample_toss(seed, thrower)
     twin = Twin()
     twin.set_toss(toss)
     q_home = np.array(pol.home_q) if pol.home_q is not None else WAM_HOME
