@@ -32,6 +32,9 @@ def test_policies_exist_and_bad_names_are_refused():
         CatchPolicy("x", stop_clearance=-0.1)
     with pytest.raises(ValueError, match="path shapes"):
         CatchPolicy("x", fallback_shape="spline")
+    with pytest.raises(ValueError, match="trigger"):
+        CatchPolicy("x", trigger="clap")
+    assert policy("thesis").trigger == "offsets"  # 4.2.1 as written
     # the thesis trains and calibrates as written; the improved stack does more of both
     assert (policy("thesis").colour_training, policy("thesis").calibration) == ("one_pose", "planar")
     assert (policy("improved").colour_training, policy("improved").calibration) == ("volume", "planar_joints")
@@ -103,6 +106,24 @@ def test_a_first_plan_inside_the_hold_window_still_gets_its_catch_path():
     assert first_t_catch - first_t < policy("improved").final_path_hold  # inside the hold window
     assert rec.log.paths and rec.log.paths[0][0] == first_t and rec.log.paths[0][2] > 0.0
     assert abs(rec.log.t_catch - first_t_catch) < 0.01 and rec.caught
+
+
+def test_a_flat_toss_is_triggered_by_free_fall_and_fitted_from_the_window():
+    """Released 12-18 deg past the low point of the swing, the ball never rises the 0.13 m of
+    the offsets (4.2.1); the improved policy's trigger sees it fall, and the fit takes the
+    samples that showed it."""
+    from activecatch.experiments.campaign import toss_seed
+    from activecatch.experiments.toss_speed import band_thrower
+
+    seed, flat = toss_seed(11, 0), band_thrower("flat-12-18deg")
+    rec = simulate_catch(seed, "improved", record=False, thrower=flat)
+    t_release, log = rec.toss.t_release, rec.log
+    assert rec.caught and log.trigger_by == "free fall"
+    assert t_release < log.t_trigger < t_release + 0.15
+    assert t_release - 0.02 < log.samples[0][0] < log.t_trigger  # the window went into the fit
+    offsets = simulate_catch(seed, "improved", record=False, thrower=flat,
+                             policy_obj=replace(policy("improved"), trigger="offsets"))
+    assert offsets.log.t_trigger is None and offsets.mode == "lost by the eyes"
 
 
 def test_same_seed_same_catch():

@@ -56,16 +56,17 @@ def test_an_unknown_band_is_refused_with_the_bands_named(tmp_path):
 
 
 def test_the_band_block_counts_the_toss_and_the_trigger():
-    def line(caught, speed, flight, trigger, mode=None):
+    def line(caught, speed, flight, trigger, mode=None, by=None):
         return {"caught": caught, "failure_mode": mode, "release_velocity_wam": [speed, 0.0, 0.0],
-                "flight_time_to_aim": flight, "t_trigger": trigger, "toss_seed": 1}
+                "flight_time_to_aim": flight, "t_trigger": trigger, "trigger_by": by, "toss_seed": 1}
 
-    lines = [line(True, 3.0, 0.5, 1.0), line(False, 4.0, 0.4, None, "lost by the eyes"),
-             line(False, 5.0, 0.3, None, "error"), line(True, 6.0, 0.6, 1.2)]
+    lines = [line(True, 3.0, 0.5, 1.0, by="offsets"), line(False, 4.0, 0.4, None, "lost by the eyes"),
+             line(False, 5.0, 0.3, None, "error"), line(True, 6.0, 0.6, 1.2, by="free fall")]
     b = ts.band_block(lines)
     assert b["tosses"] == 4 and b["caught"] == 2
     assert b["release_speed_median"] == pytest.approx(4.5) and b["flight_time_median"] == pytest.approx(0.45)
     assert b["no_trigger"] == 1  # the toss that raised is counted as an error, not as a silent trigger
+    assert b["triggered_by_free_fall"] == 1
     assert b["misses_by_mode"]["lost by the eyes"] == 1
 
 

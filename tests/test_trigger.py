@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from activecatch.estimation.parabolic import ParabolicFit
-from activecatch.estimation.trigger import TossTrigger
+from activecatch.estimation.trigger import FlightTrigger, TossTrigger
 
 WAM_BASE_HEIGHT = 0.60  # world z of the WAM frame origin (config.RoomLayout)
 G = 9.81
@@ -255,6 +255,66 @@ def test_triggering_too_early_would_spoil_the_fit():
         assert (trig.t_trigger < toss.t_release) == (dz == 0.10)
     assert errors[0.30] < 1e-9
     assert errors[0.10] > 0.03
+
+
+# ---------------------------------------------------------------- free fall (FlightTrigger)
+def test_free_fall_fires_on_a_flat_toss_the_offsets_miss():
+    """Released 14 deg past the low point at 4.9 m/s, the ball never rises 0.13 m above it."""
+    toss = underhand_toss(phi_release=0.25, omega_release=7.5, phi_back=-0.5)
+    assert run_trigger(toss.t, toss.ball, TossTrigger(dz=0.13))[1] == []
+    trig, fired = run_trigger(toss.t, toss.ball, FlightTrigger(dz=0.13))
+    assert len(fired) == 1 and trig.fired_by == "free fall"
+    # every sample of the window is in flight, and the window is all the wait
+    assert toss.t_release - 1e-9 <= trig.t_flight_start < trig.t_trigger <= toss.t_release + (trig.window + 2) / 60
+    # from the window's first sample on, the fit recovers the flight: no hand data got in
+    fit = ParabolicFit()
+    for ti, pi in zip(toss.t, toss.ball):
+        if ti >= trig.t_flight_start:
+            fit.update(ti, pi)
+    pos, vel = fit.predict(toss.t_release)
+    np.testing.assert_allclose(pos, toss.p_release, atol=1e-9)
+    np.testing.assert_allclose(vel, toss.v_release, atol=1e-8)
+
+
+def test_free_fall_leaves_the_offsets_first_where_they_fire():
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        kw = dict(shoulder_radius=rng.uniform(1.5, 2.5), azimuth=rng.uniform(-1.2, 1.2),
+                  phi_back=rng.uniform(-0.9, -0.3), phi_release=rng.uniform(0.8, 0.95),
+                  omega_release=rng.uniform(5.0, 6.5), noise=0.003, rng=np.random.default_rng(int(rng.integers(99))))
+        toss = underhand_toss(**kw)
+        offsets, _ = run_trigger(toss.t, toss.ball, TossTrigger())
+        both, _ = run_trigger(toss.t, toss.ball, FlightTrigger())
+        assert both.fired_by == offsets.fired_by == "offsets", kw
+        assert both.t_trigger == offsets.t_trigger == both.t_flight_start, kw
+
+
+def test_free_fall_never_fires_in_the_hand():
+    """Held, swung back and forward, carried through the follow-through and held again,
+    flat or steep, slow or fast, with 2 mm of noise (the eyes' frame-to-frame noise is ~1 mm):
+    the ball never left the hand."""
+    rng = np.random.default_rng(2026)
+    for _ in range(40):
+        kw = dict(shoulder_radius=rng.uniform(1.5, 3.5), azimuth=rng.uniform(-1.2, 1.2),
+                  heading_offset=rng.uniform(-0.15, 0.15), phi_hold=rng.uniform(0.0, 0.5),
+                  phi_back=rng.uniform(-0.9, -0.3), phi_release=rng.uniform(0.15, 0.95),
+                  omega_release=rng.uniform(4.0, 9.0), follow_through=rng.uniform(0.1, 0.4),
+                  t_after=1.0, sway=0.02, noise=0.002, rng=rng, release=False)
+        toss = underhand_toss(**kw)
+        trig, fired = run_trigger(toss.t, toss.ball, FlightTrigger(dz=10.0))  # the offsets out of the way
+        assert fired == [], kw
+    # and the same throws let go are seen in free fall within the window
+    for phi_release in (0.15, 0.3, 0.5):
+        toss = underhand_toss(phi_release=phi_release, omega_release=7.0, noise=0.002, rng=rng)
+        trig, fired = run_trigger(toss.t, toss.ball, FlightTrigger(dz=10.0))
+        assert len(fired) == 1 and toss.t_release - 1e-9 <= trig.t_flight_start, phi_release
+        assert trig.t_trigger <= toss.t_release + (trig.window + 2) / 60, phi_release
+
+
+@pytest.mark.parametrize("kw", [{"window": 3}, {"accel_tol": 0.0}, {"min_approach_speed": -1.0}, {"gravity": (0, -9.81)}])
+def test_free_fall_bad_parameters(kw):
+    with pytest.raises(ValueError):
+        FlightTrigger(**kw)
 
 
 @pytest.mark.parametrize(

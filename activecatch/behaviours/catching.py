@@ -5,7 +5,9 @@ Blocks (2.2):
 * 400 Hz: the eyes (``behaviours.eyes.EyeSystem``) and the Talon's set points;
 * 200 Hz: this module's :meth:`Catcher.arm_update`: stereo samples from the eyes
   are triangulated (eqs. 3.20-3.22) and mapped into the WAM frame by the
-  calibration (3.3); before release they feed the toss trigger (4.2.1), after
+  calibration (3.3); before release they feed the toss trigger (4.2.1; with
+  ``CatchPolicy.trigger = "offsets_or_free_fall"`` also a free-fall test, whose
+  samples then start the fit), after
   it the recursive fit (4.2.2, B.1). The arm starts toward the peak of the
   toss with little data (4.3); once the fit has enough points the catch point
   is chosen at every new fit (4.4) and a cubic path to it, matching the ball's
@@ -50,7 +52,7 @@ from activecatch.calibration.joints import JointCorrection
 from activecatch.config import DEFAULT, GRAVITY
 from activecatch.estimation.drag_fit import DragFit
 from activecatch.estimation.parabolic import ParabolicFit
-from activecatch.estimation.trigger import TossTrigger
+from activecatch.estimation.trigger import FlightTrigger, TossTrigger
 from activecatch.geometry import stereo
 from activecatch.hw.interfaces import Arm, Hand
 from activecatch.kinematics import wam as wam_kin
@@ -77,6 +79,8 @@ COLOUR_TRAININGS = ("one_pose", "volume")
 #: How the eyes are calibrated to the arm (experiments.catch.stack_calibration): the thesis's
 #: planar fit (eqs. 3.29-3.31), or that fit with the eyes' joint errors (calibration.joints).
 CALIBRATIONS = ("planar", "planar_joints")
+#: the toss triggers (CatchPolicy.trigger)
+TRIGGERS = ("offsets", "offsets_or_free_fall")
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,10 @@ class CatchPolicy:
     # low point of the swing (sim.thrower), so 0.13 m fires at or just after release
     trigger_dz: float = 0.13
     trigger_dr: float = 0.10
+    # "offsets": 4.2.1's test alone; "offsets_or_free_fall": also fire when the last samples fit free
+    # fall toward the WAM (estimation.trigger.FlightTrigger, not in the thesis), for tosses that leave
+    # too flat to rise trigger_dz above the swing's low point, and fit from the first of them
+    trigger: str = "offsets"
     replan_alpha_factor: float = 0.9
     initial_motion_time: float = 0.35  # s to the first target of 4.3
     catch_adaptation_gain: float = 5.0  # scale of the arm's adaptation gains during the catch (4.1.2)
@@ -199,6 +207,8 @@ class CatchPolicy:
             raise ValueError(f"colour_training must be one of {COLOUR_TRAININGS}, got {self.colour_training!r}")
         if self.calibration not in CALIBRATIONS:
             raise ValueError(f"calibration must be one of {CALIBRATIONS}, got {self.calibration!r}")
+        if self.trigger not in TRIGGERS:
+            raise ValueError(f"trigger must be one of {TRIGGERS}, got {self.trigger!r}")
         if self.fit_lift and self.fit != "drag":
             raise ValueError("fit_lift needs fit 'drag'")
         if self.forearm_posture not in ("now", "catch"):
@@ -253,8 +263,13 @@ POLICIES: dict[str, CatchPolicy] = {
     # of 4.3's initial motion): 391 + 198 unchanged, 292 -> 296 of 300 on fresh campaign seed 5.
     # Then (session 8): re-plans keep the bang-bang shape once a plan took it (keep_path_shape): 392 + 198, and
     # 295 of 300 with and without on fresh campaign seed 8
+    # Then (session 13, experiments.toss_speed): tosses released 12-26 deg past the low point of the swing, flatter
+    # than the thesis's thrower, rise too little for 4.2.1's offsets; the free-fall test fires on them
+    # (trigger="offsets_or_free_fall"). Development seed 11, 30 tosses a band: 12-18 deg 27/30, 20-26 deg 29/30;
+    # where the offsets fire they fire first, so other tosses keep their lines (40 of 40 on campaign seed 11)
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
+                            trigger="offsets_or_free_fall",
                             fallback_shape="bang_bang", keep_path_shape=True,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
@@ -308,6 +323,7 @@ class CatchLog:
     """What happened, for plots and for judging the outcome."""
 
     t_trigger: float | None = None
+    trigger_by: str | None = None  # the trigger's test that fired (estimation.trigger)
     t_close: float | None = None
     t_catch: float | None = None  # the frozen catch time
     p_catch: np.ndarray | None = None
@@ -374,7 +390,9 @@ class Catcher:
         self.policy = pol
         self.q_home = np.asarray(q_home, float)
         self.half_baseline = half_baseline
-        self.trigger = TossTrigger(pol.trigger_dz, pol.trigger_dr)
+        self.trigger = (TossTrigger(pol.trigger_dz, pol.trigger_dr) if pol.trigger == "offsets"
+                        else FlightTrigger(pol.trigger_dz, pol.trigger_dr))
+        self._before_trigger: list = []  # the stereo samples the trigger has seen, (t, p_wam, q)
         self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit(estimate_lift=pol.fit_lift)
         self.planner = CatchPointPlanner(pol.planner)
         self.ik = CartesianJointMapper(self.q_home)
@@ -426,7 +444,7 @@ class Catcher:
     def use_oracle(self, path, t_trigger: float) -> None:
         """Replace the eyes and the fit by the ball's true path (see OracleFit)."""
         self.fit = OracleFit(path, t_trigger)
-        self.log.t_trigger = float(t_trigger)
+        self.log.t_trigger, self.log.trigger_by = float(t_trigger), "oracle"
 
     def _take_samples(self, t: float) -> bool:
         """Triangulate the eyes' new stereo samples; True when the fit changed."""
@@ -446,24 +464,19 @@ class Catcher:
                 p = np.asarray(self._true_path.predict(s.t)[0], float)
             if self.log.t_trigger is None:
                 if self.trigger.update(s.t, p):
-                    self.log.t_trigger = s.t
+                    self.log.t_trigger, self.log.trigger_by = s.t, self.trigger.fired_by
                     self._set_phase(t, "tracking")
                     self._set_arm_adaptation(self.policy.catch_adaptation_gain)  # large gains for the catch (4.1.2)
+                    # a trigger that saw free fall over several samples hands them all to the fit
+                    for ts, ps, qs in self._before_trigger:
+                        if ts >= self.trigger.t_flight_start:
+                            changed |= self._fit_sample(ts, ps, qs)
+                    self._before_trigger = []
                 else:
+                    if isinstance(self.trigger, FlightTrigger):
+                        self._before_trigger = [*self._before_trigger[1 - self.trigger.window:], (s.t, p, s.q)]
                     continue
-            if self.log.t_catch is not None and s.t > self.log.t_catch:
-                continue  # the free flight ends at the catch
-            self.log.samples.append((s.t, p))
-            if self.fit.n_points and s.t <= self.fit.t_last:
-                continue
-            if self.policy.fit_weights == "stereo":
-                info = self._information(s.q)
-                if info is None:
-                    continue
-                self.fit.update(s.t, p, info)
-            else:
-                self.fit.update(s.t, p)
-            changed = True
+            changed |= self._fit_sample(s.t, p, s.q)
         if changed:
             self.log.fit_points = self.fit.n_points
             if isinstance(self.fit, ParabolicFit):
@@ -472,6 +485,22 @@ class Catcher:
                 C = self.fit.parabolic.constants_about(self.fit.t_first)
             self.log.constants.append((t, self.fit.n_points, C))
         return changed
+
+    def _fit_sample(self, t_s: float, p: np.ndarray, q) -> bool:
+        """Log one free-flight sample and add it to the fit; True when the fit took it."""
+        if self.log.t_catch is not None and t_s > self.log.t_catch:
+            return False  # the free flight ends at the catch
+        self.log.samples.append((t_s, p))
+        if self.fit.n_points and t_s <= self.fit.t_last:
+            return False
+        if self.policy.fit_weights == "stereo":
+            info = self._information(q)
+            if info is None:
+                return False
+            self.fit.update(t_s, p, info)
+        else:
+            self.fit.update(t_s, p)
+        return True
 
     def _ball_path(self) -> "_PredictedPath":
         return _PredictedPath(self.fit)

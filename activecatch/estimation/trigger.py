@@ -41,7 +41,7 @@ import numpy as np
 
 from activecatch.estimation.parabolic import check_sample
 
-__all__ = ["TossTrigger"]
+__all__ = ["FlightTrigger", "TossTrigger"]
 
 
 class TossTrigger:
@@ -72,7 +72,13 @@ class TossTrigger:
         self.triggered = False
         self.t_trigger: float | None = None
         self.p_trigger: np.ndarray | None = None
+        self.fired_by: str | None = None  # the test that fired: "offsets" (FlightTrigger: or "free fall")
         self._t_last: float | None = None
+
+    @property
+    def t_flight_start(self) -> float | None:
+        """The first sample time taken to be in free flight: the triggering sample's."""
+        return self.t_trigger
 
     def update(self, t: float, p_wam: np.ndarray) -> bool:
         """Feed one ball position (m, WAM frame) at time ``t`` (s).
@@ -95,5 +101,104 @@ class TossTrigger:
             self.triggered = True
             self.t_trigger = t
             self.p_trigger = p.copy()
+            self.fired_by = "offsets"
             return True
         return False
+
+
+class FlightTrigger(TossTrigger):
+    """The offsets of 4.2.1, or free fall seen directly (not in the thesis).
+
+    The offset test needs the ball to rise ``dz`` above the low point of the swing, which
+    a thrower releasing at the arm's 30-36 deg ahead of it does (``sim.thrower``). A
+    flatter toss leaves lower and faster, and may never rise that far
+    (``experiments.toss_speed``). This trigger also fires when the last ``window``
+    samples, all taken since the lowest point the ball reached while coming toward the
+    WAM, fit a parabola whose acceleration is within ``accel_tol`` of gravity, with the
+    ball coming toward the WAM's base axis at ``min_approach_speed`` or more.
+
+    Why a held ball fails the test: past the low point of the swing its acceleration is
+    the arc's centripetal one, up toward the shoulder (~20-35 m/s^2 at release speeds),
+    30-45 m/s^2 from gravity's; before the low point the window would reach back past it;
+    held still, or carried up and slowed in the follow-through, it does not come toward
+    the WAM at 1 m/s (a toss from 1.5 m or more that reaches the arm within a second
+    does). The test needs ``window`` samples of flight, so where both tests can fire the
+    offsets fire first (a sample or two after the release, against ~0.1 s at 60 Hz).
+
+    One sample of the arc just before the release bends a parabola fitted through it by
+    only a few millimetres, which the test cannot tell from the flight, so the flight is
+    taken to start at the window's second sample (``t_flight_start``), from which a fit
+    can take the samples.
+
+    ``gravity`` is the acceleration of free fall in the frame of the points (WAM: z up).
+    Air drag on a tennis ball at 5 m/s is ~0.5 m/s^2, well inside ``accel_tol``; the
+    eyes' frame-to-frame noise (~1 mm: their errors are mostly smooth biases of the
+    calibration, ``experiments.toss_speed``) spreads the fitted acceleration by ~1-2 m/s^2.
+    """
+
+    def __init__(self, dz: float = 0.30, dr: float = 0.10, window: int = 6, accel_tol: float = 6.0,
+                 min_approach_speed: float = 1.0, gravity=(0.0, 0.0, -9.81)) -> None:
+        window = int(window)
+        if window < 4:
+            raise ValueError(f"window must be at least 4 samples (a parabola and a residual), got {window}")
+        for name, v in (("accel_tol", accel_tol), ("min_approach_speed", min_approach_speed)):
+            if not (math.isfinite(float(v)) and float(v) > 0.0):
+                raise ValueError(f"{name} must be positive, got {v}")
+        self.window = window
+        self.accel_tol = float(accel_tol)
+        self.min_approach_speed = float(min_approach_speed)
+        self.gravity = np.asarray(gravity, dtype=float)
+        if self.gravity.shape != (3,) or not np.all(np.isfinite(self.gravity)):
+            raise ValueError(f"gravity must be a finite 3-vector, got {gravity!r}")
+        super().__init__(dz, dr)
+
+    def reset(self) -> None:
+        super().reset()
+        self._recent: list[tuple[float, np.ndarray]] = []
+        self._t_low_approach: float | None = None  # when the ball was lowest while coming toward the WAM
+        self._z_low_approach = math.inf
+        self._t_flight_start: float | None = None
+
+    @property
+    def t_flight_start(self) -> float | None:
+        return self._t_flight_start
+
+    def update(self, t: float, p_wam: np.ndarray) -> bool:
+        if self.triggered:
+            return False
+        if super().update(t, p_wam):
+            self._t_flight_start = self.t_trigger
+            return True
+        p = np.asarray(p_wam, dtype=float)  # checked by the offset test
+        t = float(t)
+        self._recent.append((t, p))
+        if len(self._recent) > self.window:
+            del self._recent[0]
+        r = math.hypot(p[0], p[1])
+        if r >= self.r_far - self.dr:
+            return False  # not (or no longer) coming toward the WAM: no low point of the approach yet
+        if p[2] <= self._z_low_approach:
+            self._z_low_approach, self._t_low_approach = float(p[2]), t
+            return False
+        if len(self._recent) < self.window or self._recent[0][0] <= self._t_low_approach:
+            return False
+        if not self._free_fall():
+            return False
+        self.triggered = True
+        self.fired_by = "free fall"
+        self.t_trigger, self.p_trigger = t, p.copy()
+        self._t_flight_start = self._recent[1][0]
+        return True
+
+    def _free_fall(self) -> bool:
+        """Whether the window fits a parabola with gravity's acceleration, coming toward the WAM."""
+        ts = np.array([s[0] for s in self._recent])
+        P = np.array([s[1] for s in self._recent])
+        tau = ts - ts[-1]
+        A = np.column_stack([np.ones_like(tau), tau, 0.5 * tau * tau])
+        coef, *_ = np.linalg.lstsq(A, P, rcond=None)  # rows: position, velocity, acceleration at the newest sample
+        p, v, a = coef
+        if np.linalg.norm(a - self.gravity) > self.accel_tol:
+            return False
+        r = math.hypot(p[0], p[1])
+        return r > 0.0 and -(v[0] * p[0] + v[1] * p[1]) / r >= self.min_approach_speed

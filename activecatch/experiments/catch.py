@@ -496,6 +496,7 @@ def summarise(rec: CatchRecord) -> dict:
         # the thrower's toss (m/s, WAM frame): how fast it was thrown (5.2: "faster" tosses are harder)
         "release_velocity_wam": (np.asarray(rec.toss.v_release, float) @ DEFAULT.room.R_world_wam).tolist(),
         "t_trigger": log.t_trigger,
+        "trigger_by": log.trigger_by,  # which test saw the release (4.2.1's offsets, or free fall)
         "t_close": log.t_close,
         "catch_time": log.t_catch,
         "catch_time_after_release": None if log.t_catch is None else log.t_catch - rec.toss.t_release,

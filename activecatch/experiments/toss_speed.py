@@ -106,13 +106,15 @@ def _median(values) -> float | None:
 def band_block(results: list[dict]) -> dict:
     """``summarise_results`` of one band and mode, with what the toss was like: the median
     release speed (m/s) and flight time to the aim point (s), and the tosses the trigger
-    (4.2.1) never fired on (the true-flight mode sets the trigger at the release)."""
+    (4.2.1) never fired on and those its free-fall test fired on (``estimation.trigger.FlightTrigger``;
+    the true-flight mode sets the trigger at the release)."""
     return {
         **summarise_results(results),
         "release_speed_median": _median([float(np.linalg.norm(r["release_velocity_wam"]))
                                          for r in results if r.get("release_velocity_wam") is not None]),
         "flight_time_median": _median([r.get("flight_time_to_aim") for r in results]),
         "no_trigger": sum(r.get("t_trigger") is None and r.get("failure_mode") != ERROR_MODE for r in results),
+        "triggered_by_free_fall": sum(r.get("trigger_by") == "free fall" for r in results),
     }
 
 
