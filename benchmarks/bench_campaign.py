@@ -1,5 +1,6 @@
 """Campaign throughput on one core: simulated seconds per wall second of whole catches, per policy,
-and the ratio to bare MuJoCo stepping of the same scene; where a catch's time goes.
+and the ratio to bare MuJoCo stepping of the same scene; where a catch's time goes, per simulated
+second and per call of each block (the 200 Hz arm block's per call is the planning cycle's cost).
 
 The per-block figures are wall time per simulated second, measured with perf_counter around
 each block (about 1 us per call of overhead): cProfile's per-call overhead inflates the
@@ -53,6 +54,7 @@ class BlockTimer:
 
     def __init__(self) -> None:
         self.seconds = dict.fromkeys(BLOCKS, 0.0)
+        self.calls = dict.fromkeys(BLOCKS, 0)
         self._saved = []
         for label, (cls, name) in BLOCKS.items():
             fn = getattr(cls, name)
@@ -60,7 +62,7 @@ class BlockTimer:
             setattr(cls, name, self._wrap(label, fn))
 
     def _wrap(self, label, fn):
-        clock, seconds = time.perf_counter, self.seconds
+        clock, seconds, calls = time.perf_counter, self.seconds, self.calls
 
         def timed(*args, **kwargs):
             t0 = clock()
@@ -68,6 +70,7 @@ class BlockTimer:
                 return fn(*args, **kwargs)
             finally:
                 seconds[label] += clock() - t0
+                calls[label] += 1
 
         return timed
 
@@ -76,8 +79,8 @@ class BlockTimer:
             setattr(cls, name, fn)
 
 
-def throughput(policy: str, tosses: int) -> tuple[float, float, dict[str, float]]:
-    """(x real time, simulated s, wall s per block) of ``tosses`` catches."""
+def throughput(policy: str, tosses: int) -> tuple[float, float, dict[str, float], dict[str, int]]:
+    """(x real time, simulated s, wall s per block, calls per block) of ``tosses`` catches."""
     timer = BlockTimer()
     try:
         sim = 0.0
@@ -89,7 +92,7 @@ def throughput(policy: str, tosses: int) -> tuple[float, float, dict[str, float]
         timer.close()
     parts = dict(timer.seconds)
     parts["setup and loop"] = wall - sum(timer.seconds.values())
-    return sim / wall, sim, parts
+    return sim / wall, sim, parts, dict(timer.calls)
 
 
 def profile(policy: str) -> None:
@@ -108,11 +111,12 @@ def main(tosses: int = 5, with_cprofile: bool = False) -> None:
     print(f"bare MuJoCo stepping of the lab scene: {bare:6.1f} x real time")
     simulate_catch(toss_seed(0, 0), "thesis", record=False)  # imports, caches
     for policy in ("thesis", "improved", "snatch"):
-        x, sim, parts = throughput(policy, tosses)
+        x, sim, parts, calls = throughput(policy, tosses)
         print(f"{policy:>8s}: {x:5.2f} x real time on one core ({tosses} tosses, {sim:.1f} simulated s), "
               f"{x / bare:.3f} of bare stepping")
         for label, s in parts.items():
-            print(f"    {label:<38s} {1000 * s / sim:7.0f} ms per simulated s")
+            per_call = f"{1e6 * s / calls[label]:7.0f} us per call" if calls.get(label) else ""
+            print(f"    {label:<38s} {1000 * s / sim:7.0f} ms per simulated s  {per_call}")
         if with_cprofile:
             profile(policy)
 
