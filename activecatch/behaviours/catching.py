@@ -42,6 +42,7 @@ only used by the experiment that judges the outcome.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -392,7 +393,8 @@ class Catcher:
         self.half_baseline = half_baseline
         self.trigger = (TossTrigger(pol.trigger_dz, pol.trigger_dr) if pol.trigger == "offsets"
                         else FlightTrigger(pol.trigger_dz, pol.trigger_dr))
-        self._before_trigger: list = []  # the stereo samples the trigger has seen, (t, p_wam, q)
+        # the samples before the one being tested, (t, p_wam, q), as far back as the trigger's flight can start
+        self._before_trigger: deque = deque(maxlen=self.trigger.window - 1)
         self.fit = ParabolicFit() if pol.fit == "parabolic" else DragFit(estimate_lift=pol.fit_lift)
         self.planner = CatchPointPlanner(pol.planner)
         self.ik = CartesianJointMapper(self.q_home)
@@ -471,10 +473,9 @@ class Catcher:
                     for ts, ps, qs in self._before_trigger:
                         if ts >= self.trigger.t_flight_start:
                             changed |= self._fit_sample(ts, ps, qs)
-                    self._before_trigger = []
+                    self._before_trigger.clear()
                 else:
-                    if isinstance(self.trigger, FlightTrigger):
-                        self._before_trigger = [*self._before_trigger[1 - self.trigger.window:], (s.t, p, s.q)]
+                    self._before_trigger.append((s.t, p, s.q))
                     continue
             changed |= self._fit_sample(s.t, p, s.q)
         if changed:

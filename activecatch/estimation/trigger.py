@@ -65,6 +65,9 @@ class TossTrigger:
         self.dr = dr
         self.reset()
 
+    #: how many samples, the triggering one last, the decision rests on (and ``t_flight_start`` can reach back over)
+    window = 1
+
     def reset(self) -> None:
         """Re-arm: forget the references and any trigger."""
         self.z_low: float | None = None

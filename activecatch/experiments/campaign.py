@@ -365,13 +365,15 @@ def paired(reference: list[dict], other: list[dict]) -> dict:
             "mcnemar_p": 1.0 if n == 0 else float(binomtest(only_other, n, 0.5).pvalue)}
 
 
-def rate_bars(ax, summaries: list[dict], labels: list[str], color="tab:blue") -> None:
+def rate_bars(ax, summaries: list[dict], labels: list[str], color="tab:blue", offset: float = 0.0,
+              width: float = 0.8, label: str | None = None) -> None:
     """Bars of the success rates of ``summaries`` (``summarise_results``) with their
-    Wilson 95 % intervals, in %, on the matplotlib axes ``ax``."""
+    Wilson 95 % intervals, in %, on the matplotlib axes ``ax``, ticked ``labels``;
+    ``offset`` and ``width`` place a group of bars beside another, ``label`` names it."""
     rates = [100 * s["success_rate"] for s in summaries]
     lo = [100 * (s["success_rate"] - s["ci95"][0]) for s in summaries]
     hi = [100 * (s["ci95"][1] - s["success_rate"]) for s in summaries]
-    ax.bar(range(len(summaries)), rates, yerr=[lo, hi], capsize=4, color=color)
+    ax.bar(np.arange(len(summaries)) + offset, rates, width, yerr=[lo, hi], capsize=4, color=color, label=label)
     ax.set_xticks(range(len(summaries)), labels, fontsize=7 if len(summaries) > 4 else None)
     ax.set_ylabel("caught (%), 95 % interval")
     ax.set_ylim(0, 105)

@@ -304,7 +304,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     pol = policy_obj if policy_obj is not None else get_policy(policy)
     controller = make_arm_controller(arm_controller, arm_prior)  # a bad name fails before any work
     streams = toss_streams(seed)
-    toss = sample_toss(seed) if thrower is None else sample_toss(seed, thrower)
+    toss = sample_toss(seed, ThrowerParams() if thrower is None else thrower)
     twin = Twin()
     twin.set_toss(toss)
     q_home = np.array(pol.home_q) if pol.home_q is not None else WAM_HOME

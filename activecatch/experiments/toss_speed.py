@@ -51,8 +51,8 @@ from typing import NamedTuple
 import numpy as np
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import (ERROR_MODE, TOSS_SEED_RULE, backend_session, paired, run_tosses,
-                                              summarise_results, toss_seeds)
+from activecatch.experiments.campaign import (ERROR_MODE, TOSS_SEED_RULE, backend_session, paired, rate_bars,
+                                              run_tosses, summarise_results, toss_seeds)
 from activecatch.sim.thrower import ThrowerParams
 
 #: the thrower's flight-time window in every band (s): wide enough not to shape the bands
@@ -122,19 +122,13 @@ def _figure(summary: dict, out: Path) -> Path:
     fig = Figure(figsize=(10.0, 4.0))
     ax = fig.subplots()
     names = list(summary["bands"])
-    x = np.arange(len(names))
+    speeds = [summary["bands"][b]["eyes"]["release_speed_median"] for b in names]
+    ticks = [f"{b}\n{v:.1f} m/s" if v is not None else b for b, v in zip(names, speeds)]
     width = 0.38
     for j, (mode, label, color) in enumerate((("eyes", "the eyes", "tab:orange"),
                                               ("true_flight", "true flight", "tab:green"))):
-        blocks = [summary["bands"][b][mode] for b in names]
-        rate = np.array([100 * s["success_rate"] for s in blocks])
-        err = [[r - 100 * s["ci95"][0] for r, s in zip(rate, blocks)],
-               [100 * s["ci95"][1] - r for r, s in zip(rate, blocks)]]
-        ax.bar(x + (j - 0.5) * width, rate, width, yerr=err, capsize=3, color=color, label=label)
-    speeds = [summary["bands"][b]["eyes"]["release_speed_median"] for b in names]
-    ax.set_xticks(x, [f"{b}\n{v:.1f} m/s" if v is not None else b for b, v in zip(names, speeds)], fontsize=8)
-    ax.set_ylabel("caught (%), 95 % interval")
-    ax.set_ylim(0, 105)
+        rate_bars(ax, [summary["bands"][b][mode] for b in names], ticks, color=color, offset=(j - 0.5) * width,
+                  width=width, label=label)
     ax.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses a band (seed {summary['seed']}); "
                  "band and median release speed", fontsize=9)
     ax.legend(fontsize=8, loc="lower left")
