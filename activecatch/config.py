@@ -27,6 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 GRAVITY = 9.81  # m/s^2, the value the thesis uses (4.2.2)
+#: WAM joint angles of the ready pose between catches (choose; ``sim.twin.WAM_HOME``): the upper
+#: arm leans toward the thrower and the open hand points at the thrower, 0.6 m out and 0.3 m above
+#: the shoulder, all joints mid-range.
+WAM_HOME_Q = (0.0, 0.4, 0.0, 1.6)
 
 
 @dataclass(frozen=True)
@@ -166,6 +170,56 @@ class WamLimits:
 
 
 @dataclass(frozen=True)
+class CableDrive:
+    """The arm's four cable transmissions, as springs between motor and link (``sim.wam_cable``:
+    the model, and where its magnitudes come from); ``locked_rotor_hz=None``: a rigid arm."""
+
+    locked_rotor_hz: tuple[float, ...] | None = None
+    damping_ratio: float = 0.05  # choose (sim.wam_cable)
+    # each motor's drive (rotor, pulleys, cable drum) at the motor, kg m^2: Barrett's WAM motors
+    # M1-M4 (1.49 N m continuous, the thesis's 1.5 N m class), WAM Inertial Specifications AC-02
+    drive_inertia: tuple[float, ...] = (1.1631e-4, 1.1831e-4, 1.1831e-4, 1.0686e-4)
+
+    def __post_init__(self) -> None:
+        f = self.locked_rotor_hz
+        if f is not None:
+            if len(f) != 4 or not all(math.isfinite(x) and x > 0.0 for x in f):
+                raise ValueError(f"locked_rotor_hz must be 4 positive frequencies (Hz), got {f!r}")
+        if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0.0):
+            raise ValueError(f"damping_ratio must be finite and >= 0, got {self.damping_ratio!r}")
+        if len(self.drive_inertia) != 4 or not all(math.isfinite(x) and x > 0.0 for x in self.drive_inertia):
+            raise ValueError(f"drive_inertia must be 4 positive inertias (kg m^2), got {self.drive_inertia!r}")
+
+    @classmethod
+    def uniform(cls, hz: float | None, damping_ratio: float = 0.05) -> "CableDrive":
+        """Every joint's locked-rotor mode at ``hz`` (None: rigid)."""
+        if hz is None:
+            return cls(None, damping_ratio)
+        try:
+            f = float(hz)
+        except (TypeError, ValueError):
+            raise ValueError(f"cable frequency must be a number of Hz, got {hz!r}") from None
+        return cls((f,) * 4, damping_ratio)
+
+    @property
+    def rigid(self) -> bool:
+        return self.locked_rotor_hz is None
+
+    def rotor_inertia(self, wam: "WamLimits") -> np.ndarray:
+        """Each joint's rotor inertia seen at the joint (kg m^2): its motors' drive inertia times the
+        reduction squared (J2's two motors through the shoulder differential, ``motors_per_joint``)."""
+        n, motors = np.asarray(wam.gear_ratio, float), np.asarray(wam.motors_per_joint, float)
+        return np.asarray(self.drive_inertia, float) * n**2 * motors
+
+    def stiffness_damping(self, link_inertia) -> tuple[np.ndarray, np.ndarray]:
+        """(k, c) per joint (N m/rad, N m s/rad) for the link-side inertias ``link_inertia`` (kg m^2)."""
+        inertia = np.asarray(link_inertia, dtype=float)
+        w = 2.0 * math.pi * np.asarray(self.locked_rotor_hz, dtype=float)
+        k = inertia * w**2
+        return k, 2.0 * self.damping_ratio * np.sqrt(k * inertia)
+
+
+@dataclass(frozen=True)
 class TalonLimits:
     """The Talon hand (2.1.3)."""
 
@@ -197,6 +251,7 @@ class Config:
     room: RoomLayout = field(default_factory=RoomLayout)
     ball: BallModel = field(default_factory=BallModel)
     wam: WamLimits = field(default_factory=WamLimits)
+    wam_cable: CableDrive = field(default_factory=CableDrive)  # rigid unless given (sim.wam_cable)
     talon: TalonLimits = field(default_factory=TalonLimits)
     feg: FegLimits = field(default_factory=FegLimits)
 

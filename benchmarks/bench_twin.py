@@ -14,6 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from activecatch.config import CableDrive  # noqa: E402
 from activecatch.control.hold import FEG_HOLD_GAINS, TALON_HOLD_GAINS, WAM_HOLD_GAINS, JointHold  # noqa: E402
 from activecatch.sim.render import FegCameras  # noqa: E402
 from activecatch.sim.scene import load_model  # noqa: E402
@@ -27,10 +28,11 @@ def best_of(n, fn):
     return max(fn() for _ in range(n))
 
 
-def bare_physics(fluid: bool = True, contacts: bool = True) -> float:
+def bare_physics(fluid: bool = True, contacts: bool = True, cable_hz: float | None = None) -> float:
     """``mj_step`` alone; ``fluid=False`` turns off the air (the ball's drag, and the
-    fluid forces MuJoCo then works out for every body), ``contacts=False`` collisions."""
-    model = load_model()
+    fluid forces MuJoCo then works out for every body), ``contacts=False`` collisions;
+    ``cable_hz``: the arm's cable transmissions as springs (``sim.wam_cable``)."""
+    model = load_model(cable=CableDrive.uniform(cable_hz))
     if not fluid:
         model.opt.density = model.opt.viscosity = 0.0
     if not contacts:
@@ -105,6 +107,8 @@ if __name__ == "__main__":
           f"{best_of(3, lambda: bare_physics(fluid=False)):6.1f} x real time")
     print(f"  the same without the air and without contacts:      "
           f"{best_of(3, lambda: bare_physics(fluid=False, contacts=False)):6.1f} x real time")
+    print(f"  the same with the arm's cables as springs (12 Hz):  "
+          f"{best_of(3, lambda: bare_physics(cable_hz=12.0)):6.1f} x real time")
     print(f"twin step + sensor sampling, no blocks:               {best_of(3, runtime_bare_loop):6.1f} x real time")
     print(f"twin + runtime + Python servos (7 joints at 2 kHz):   {best_of(3, runtime_with_servos):6.1f} x real time")
     print(f"twin + device servos + 200 Hz arm loop (campaigns):   {best_of(3, runtime_with_device_servos):6.1f} x real time")

@@ -20,3 +20,23 @@ def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
+
+
+class SpyStop(Exception):
+    """Raised by ``catch_spy``'s stand-in for ``simulate_catch``, once it has seen its call."""
+
+
+@pytest.fixture
+def catch_spy(monkeypatch):
+    """``experiments.catch.simulate_catch`` replaced by a spy: it records the seed, the policy and
+    the keywords it was called with in the dict returned, then raises ``SpyStop``."""
+    from activecatch.experiments import catch
+
+    seen = {}
+
+    def spy(seed, policy, **kw):
+        seen.update(seed=seed, policy=policy, **kw)
+        raise SpyStop
+
+    monkeypatch.setattr(catch, "simulate_catch", spy)
+    return seen

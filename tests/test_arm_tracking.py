@@ -160,3 +160,24 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path):
         with pytest.raises(ValueError):
             ac.run(tmp_path / "x", **kw)
     assert not (tmp_path / "x").exists()
+
+
+def test_the_block_sums_up_the_true_end_points_error_apart():
+    lines = [{**line(True, 0.002), "arm_tracking_error_true": {"max_m": 0.004, "rms_m": 0.002}},
+             {**line(True, 0.003), "arm_tracking_error_true": {"max_m": 0.012, "rms_m": 0.006}},
+             line(False, 0.03)]  # a line from before the true error was kept
+    b = tracking_block(lines)
+    assert b["tosses"] == 3 and b["true_max"]["n"] == 2
+    assert b["true_max"]["median_m"] == pytest.approx(0.008)
+    assert b["true_within_1cm"] == pytest.approx(0.5)
+    assert tracking_block([line(True, 0.002)])["true_within_1cm"] is None
+
+
+def test_the_worker_runs_its_toss_with_the_cables_asked_for(catch_spy):
+    from conftest import SpyStop
+
+    with pytest.raises(SpyStop):
+        ac.arm_control_worker(3, "improved", "pd", cable_hz=15.0)
+    assert catch_spy["cable_hz"] == 15.0 and catch_spy["arm_controller"] == "pd" and catch_spy["seed"] == 3
+    with pytest.raises(ValueError):
+        ac.run("/tmp/never-written", tosses=1, cable_hz=-2.0)

@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from activecatch.cli import main
+from conftest import SpyStop
 
 
 def run_cli(*args):
@@ -48,6 +49,11 @@ def run_cli(*args):
     ["catch", "--toss-band", "4.0-5.0m", "--out", "/tmp/x"],
     ["experiment", "toss-speed", "--out", "/tmp/x", "--tosses", "0"],
     ["experiment", "toss-speed", "--out", "/tmp/x", "--objects", "3"],
+    ["catch", "--cable-hz", "0", "--out", "/tmp/x"],
+    ["catch", "--cable-hz", "stiff", "--out", "/tmp/x"],
+    ["experiment", "arm-control", "--out", "/tmp/x", "--cable-hz", "nan"],
+    ["experiment", "toss-speed", "--out", "/tmp/x", "--cable-hz", "20"],
+    ["experiment", "cable-stiffness", "--out", "/tmp/x", "--cable-hz", "20"],  # it sweeps them itself
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -56,7 +62,8 @@ def test_bad_input_exits_2_with_one_line(args):
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
-@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control", "toss-speed"])
+@pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control", "toss-speed",
+                                  "cable-stiffness"])
 def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
     import functools
 
@@ -79,6 +86,8 @@ def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
     assert '"done": true' in capsys.readouterr().out
     if "policy" in inspect.signature(module.run).parameters:
         assert main([*argv, "--policy", "snatch"]) == 0 and seen["policy"] == "snatch"
+    if "cable_hz" in inspect.signature(module.run).parameters:
+        assert main([*argv, "--cable-hz", "20"]) == 0 and seen["cable_hz"] == 20.0
 
 
 def test_an_experiment_whose_tosses_raised_exits_1(tmp_path, monkeypatch, capsys):
@@ -98,40 +107,23 @@ def test_an_experiment_whose_tosses_raised_exits_1(tmp_path, monkeypatch, capsys
     assert len(err) == 1 and "2 tosses raised" in err[0]
 
 
-def test_catch_passes_the_arm_controller(tmp_path, monkeypatch):
-    from activecatch.experiments import catch
-
-    seen = {}
-
-    class Stop(Exception):
-        pass
-
-    def fake(seed, policy, **kw):
-        seen.update(seed=seed, policy=policy, **kw)
-        raise Stop
-
-    monkeypatch.setattr(catch, "simulate_catch", fake)
-    with pytest.raises(Stop):
+def test_catch_passes_the_arm_controller(tmp_path, catch_spy):
+    seen = catch_spy
+    with pytest.raises(SpyStop):
         main(["catch", "--seed", "3", "--arm-controller", "pd", "--out", str(tmp_path), "--no-video"])
     assert seen["arm_controller"] == "pd" and seen["seed"] == 3
     assert seen["thrower"] is None and seen["oracle"] is False  # the thesis's tosses, the eyes' fit
+    assert seen["cable_hz"] is None  # a rigid arm unless asked
+    with pytest.raises(SpyStop):
+        main(["catch", "--seed", "3", "--cable-hz", "12.5", "--out", str(tmp_path), "--no-video"])
+    assert seen["cable_hz"] == 12.5
 
 
-def test_catch_throws_from_a_toss_band(tmp_path, monkeypatch):
-    from activecatch.experiments import catch
+def test_catch_throws_from_a_toss_band(tmp_path, catch_spy):
     from activecatch.experiments.toss_speed import band_thrower
 
-    seen = {}
-
-    class Stop(Exception):
-        pass
-
-    def fake(seed, policy, **kw):
-        seen.update(kw)
-        raise Stop
-
-    monkeypatch.setattr(catch, "simulate_catch", fake)
-    with pytest.raises(Stop):
+    seen = catch_spy
+    with pytest.raises(SpyStop):
         main(["catch", "--seed", "3", "--toss-band", "3.0-3.5m", "--true-flight", "--out", str(tmp_path), "--no-video"])
     assert seen["thrower"] == band_thrower("3.0-3.5m") and seen["oracle"] is True
 

@@ -19,6 +19,7 @@ EXPERIMENTS: dict[str, tuple[str, str, bool]] = {
     "hand-tolerance": ("hand_tolerance", "the hand's position and timing tolerance with a perfect prediction (5.3.1)", False),
     "snatch-vs-catch": ("snatch_vs_catch", "snatching against catching on the same seeded tosses (5.1, 5.2)", False),
     "arm-control": ("arm_control", "adaptive, feed-forward and PD arm control on the same tosses: catches and tracking error (4.1.2, 5.2)", False),
+    "cable-stiffness": ("cable_stiffness", "the arm's cables as springs: catches and tracking against their stiffness (2.1.1, 5.1)", False),
     "toss-speed": ("toss_speed", "farther and flatter tosses, with the eyes and the true flight (5.2, 6.2.2)", False),
     "estimation-budget": ("estimation_budget", "the same tosses with the true flight, the true positions and the eyes: where the misses come from", False),
 }

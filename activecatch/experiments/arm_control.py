@@ -33,7 +33,10 @@ algorithms" (6.1); it shows no catches with another arm controller.
     joint PD with the prior's gravity torque, the same K_P and K_D.
 
 and measures the catch rate and the Cartesian tracking error in the last 0.2 s
-before the catch (``arm_tracking``). On the same tosses the settings can be
+before the catch (``arm_tracking``), as the resolvers see it and of the end point's
+true position. ``cable_hz`` runs every setting with the arm's cable transmissions
+as springs (``sim.wam_cable``: each joint's locked-rotor mode at that frequency;
+None, the default, a rigid arm), where the two errors part. On the same tosses the settings can be
 compared toss by toss: ``paired`` counts, against the policy as written
 (``reference_setting``), the tosses only one of the two caught, with the exact
 two-sided McNemar test on them.
@@ -98,7 +101,7 @@ def reference_setting(policy: str) -> str:
     return next(iter(SETTINGS))
 
 
-def arm_control_worker(seed: int, policy: str, setting: str) -> dict:
+def arm_control_worker(seed: int, policy: str, setting: str, cable_hz: float | None = None) -> dict:
     """One toss under one of ``SETTINGS`` (module level: the "spawn" processes and Ray pickle it by name)."""
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.experiments.catch import simulate_catch, summarise
@@ -107,7 +110,8 @@ def arm_control_worker(seed: int, policy: str, setting: str) -> dict:
     pol = get_policy(policy)
     if a.catch_gain is not None:
         pol = dataclasses.replace(pol, catch_adaptation_gain=a.catch_gain, adaptation_gain_after_catch=a.gain_after_catch)
-    rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=a.controller, arm_prior=a.prior)
+    rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=a.controller, arm_prior=a.prior,
+                         cable_hz=cable_hz)
     return {**summarise(rec), "arm_setting": setting}
 
 
@@ -116,7 +120,8 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
     ax0, ax1 = fig.subplots(1, 2)
     names = list(by_setting)
     rate_bars(ax0, [summary["settings"][k] for k in names], [LABELS[k] for k in names])
-    ax0.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses (seed {summary['seed']})", fontsize=9)
+    arm = "rigid arm" if summary["cable_hz"] is None else f"cables at {summary['cable_hz']:g} Hz"
+    ax0.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses (seed {summary['seed']}), {arm}", fontsize=9)
     worst = [[100 * r["arm_tracking_error"]["max_m"] for r in by_setting[k]
               if (r.get("arm_tracking_error") or {}).get("max_m") is not None] for k in names]
     ax1.boxplot([w if w else [np.nan] for w in worst], positions=range(len(names)), widths=0.5)
@@ -132,12 +137,16 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
 
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "thesis",
-        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        cable_hz: float | None = None) -> dict:
     """Every one of ``SETTINGS`` on the same ``tosses`` seeded tosses of ``policy`` (module
-    docstring), on ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster)."""
+    docstring), on ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster),
+    with the arm rigid or (``cable_hz``) with its cables as springs."""
     from activecatch.behaviours.catching import policy as get_policy
+    from activecatch.config import CableDrive
 
     get_policy(policy)  # an unknown policy fails before any work
+    CableDrive.uniform(cable_hz)  # so does a bad cable frequency
     seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
@@ -145,7 +154,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
         by_setting = {k: run_tosses(seeds, policy, workers, out / k / "results.jsonl",
-                                    fn=partial(arm_control_worker, setting=k), progress=progress, desc=k,
+                                    fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz), progress=progress, desc=k,
                                     backend=backend, ray_address=ray_address)
                       for k in SETTINGS}
     # each setting also counted as the thesis counted its 53 of 75 (5.2)
@@ -157,9 +166,11 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "seed": int(seed),
         "tosses": int(tosses),
         "backend": backend,
+        "cable_hz": cable_hz,
         "success_rate": {k: settings[k]["success_rate"] for k in SETTINGS},
         "within_1cm": {k: settings[k]["arm_tracking"]["within_1cm"] for k in SETTINGS},
         "median_worst_error_m": {k: settings[k]["arm_tracking"]["max"]["median_m"] for k in SETTINGS},
+        "median_worst_true_error_m": {k: settings[k]["arm_tracking"]["true_max"]["median_m"] for k in SETTINGS},
         "paired_reference": reference,
         "paired": {k: paired(by_setting[reference], by_setting[k]) for k in SETTINGS if k != reference},
         "settings": settings,

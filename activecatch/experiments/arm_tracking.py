@@ -9,7 +9,10 @@ algorithms" (6.1).
 
 ``arm_tracking_error(rec)`` measures one toss: |p_desired - p_actual| over the
 last ``VITAL_WINDOW`` s before the catch time, where ``p_actual`` is the forward
-kinematics of the encoders, as the stack sees it (the Catcher's 200 Hz log).
+kinematics of the resolvers, as the stack sees it (the Catcher's 200 Hz log), as
+the thesis measured it; ``true_endpoint=True`` takes the end point's true position
+instead (the twin's ground truth at the same ticks), which differs from the first
+where the arm's cables stretch (``sim.wam_cable``): the resolvers sit on the motors.
 ``tracking_block(lines)`` sums it up over a campaign's result lines.
 """
 
@@ -25,29 +28,41 @@ VITAL_WINDOW = 0.2  # s
 THESIS_ERROR = 0.01  # m
 
 
-def arm_series(rec) -> dict[str, np.ndarray]:
-    """The arm log as arrays: t (N,), p_desired, p_actual, v_desired, a_desired (N, 3); WAM frame."""
+def arm_series(rec, true_endpoint: bool = False) -> dict[str, np.ndarray]:
+    """The arm log as arrays: t (N,), p_desired, p_actual, v_desired, a_desired (N, 3); WAM frame.
+    ``true_endpoint``: p_actual is the end point's true position at each log tick
+    (``CatchRecord.true_endpoint``), not the resolvers' forward kinematics."""
     arm = rec.log.arm
     if not arm:
         empty = np.zeros((0, 3))
         return {"t": np.zeros(0), "p_desired": empty, "p_actual": empty, "v_desired": empty, "a_desired": empty}
+    t = np.array([a[0] for a in arm], float)
+    if true_endpoint:
+        t_true, p_true = rec.true_endpoint
+        i = np.clip(np.searchsorted(t_true, t - 1e-9), 0, len(t_true) - 1)  # the same ticks (sums of float steps)
+        if len(t_true) == 0 or np.abs(t_true[i] - t).max() > 1e-6:
+            raise ValueError("the true end point was not recorded at the arm log's ticks")
+        p_actual = p_true[i]
+    else:
+        p_actual = np.array([a[2] for a in arm], float)
     return {
-        "t": np.array([a[0] for a in arm], float),
+        "t": t,
         "p_desired": np.array([a[1] for a in arm], float),
-        "p_actual": np.array([a[2] for a in arm], float),
+        "p_actual": p_actual,
         "v_desired": np.array([a[3] for a in arm], float),
         "a_desired": np.array([a[4] for a in arm], float),
     }
 
 
-def arm_tracking_error(rec, window: float = VITAL_WINDOW) -> dict:
+def arm_tracking_error(rec, window: float = VITAL_WINDOW, true_endpoint: bool = False) -> dict:
     """The arm's Cartesian tracking error |p_desired - p_actual| of one toss (m).
 
     Over the last ``window`` s before the catch time (``max_m``, ``rms_m``, per
     axis ``max_axis_m``, ``within_1cm``) and over the whole log (``overall_*``).
     Without a catch time, or without log samples in the window, the window
-    values are None."""
-    s = arm_series(rec)
+    values are None. ``true_endpoint``: against the end point's true position
+    (``arm_series``)."""
+    s = arm_series(rec, true_endpoint)
     out: dict = {"window_s": window, "samples_in_window": 0, "max_m": None, "rms_m": None, "max_axis_m": None,
                  "within_1cm": None, "overall_max_m": None, "overall_max_axis_m": None}
     if len(s["t"]) == 0:
@@ -86,6 +101,8 @@ def tracking_block(lines) -> dict:
     (written before it existed, or raised) are left out."""
     rows = [r for r in lines if (r.get("arm_tracking_error") or {}).get("max_m") is not None]
     worst = [r["arm_tracking_error"]["max_m"] for r in rows]
+    true_rows = [r for r in lines if (r.get("arm_tracking_error_true") or {}).get("max_m") is not None]
+    true_worst = [r["arm_tracking_error_true"]["max_m"] for r in true_rows]
     return {
         "window_s": VITAL_WINDOW,
         "tosses": len(rows),
@@ -94,4 +111,7 @@ def tracking_block(lines) -> dict:
         "within_1cm": float(np.mean([w <= THESIS_ERROR for w in worst])) if rows else None,
         "max_caught": _spread([r["arm_tracking_error"]["max_m"] for r in rows if r["caught"]]),
         "max_missed": _spread([r["arm_tracking_error"]["max_m"] for r in rows if not r["caught"]]),
+        # the same worst error against the end point's true position (lines that have it)
+        "true_max": _spread(true_worst),
+        "true_within_1cm": float(np.mean([w <= THESIS_ERROR for w in true_worst])) if true_rows else None,
     }

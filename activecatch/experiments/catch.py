@@ -31,6 +31,7 @@ fingers" (5.2); the contact says which of its words a miss of the twin fits.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -43,11 +44,12 @@ from activecatch.behaviours.catching import CALIBRATIONS, Calibration, Catcher, 
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.calibration.fit import fit_planar
 from activecatch.calibration.joints import fit_planar_with_joints
-from activecatch.config import DEFAULT
+from activecatch.config import DEFAULT, CableDrive
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
 from activecatch.experiments.arm_tracking import arm_tracking_error
 from activecatch.geometry import stereo
+from activecatch.kinematics import wam as wam_kin
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
 from activecatch.sim.thrower import ThrowerParams, sample_toss
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
@@ -135,47 +137,53 @@ def stack_calibration(twin: Twin, errors: FegErrors, rng: np.random.Generator,
 
 #: the priors the arm's controller can start from (``wam_prior``)
 ARM_PRIORS = ("model", "cad")
-_WAM_PRIORS: dict[str, np.ndarray] = {}
+_WAM_PRIORS: dict[tuple, np.ndarray] = {}
 
 
-def wam_prior(kind: str = "model") -> np.ndarray:
+def wam_prior(kind: str = "model", cable: CableDrive = DEFAULT.wam_cable) -> np.ndarray:
     """The stack's prior for the arm's parameters, with the hand open and no payload.
 
     "model": the twin's arm as identified, every parameter of wam.xml (link masses
     and inertias, rotor armature, viscous and Coulomb joint friction); the arm
-    then has little to adapt to but the ball. "cad": what a CAD model gives, the
-    links' masses and inertias only, no armature and no friction, which the
-    adaptation must learn (4.1.2: "adapting to mass, friction, and inertial
-    parameters")."""
+    then has little to adapt to but the ball. For an arm with cables (``cable``,
+    ``sim.wam_cable``) the armature identified is its rotors' inertia: a rigid-body
+    identification finds the rotors, not the cables' stretch, which stays
+    unmodelled. "cad": what a CAD model gives, the links' masses and inertias
+    only, no armature and no friction, which the adaptation must learn (4.1.2:
+    "adapting to mass, friction, and inertial parameters")."""
     if kind not in ARM_PRIORS:
         raise ValueError(f"arm prior must be one of {', '.join(ARM_PRIORS)}, got {kind!r}")
-    if kind not in _WAM_PRIORS:
+    key = (kind, None if cable.rigid or kind == "cad" else cable.drive_inertia)
+    if key not in _WAM_PRIORS:
         from activecatch.control import wam_controllers as wc
         from activecatch.control import wam_dynamics as wd
 
         model = wd.load_wam_model()
         if kind == "cad":
             model.dof_armature[:] = 0.0
-        _WAM_PRIORS[kind] = wc.parameters_of(wd.WamParams.from_mjcf(model, with_friction=kind == "model"))
-    return _WAM_PRIORS[kind].copy()
+        elif not cable.rigid:
+            dofs = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)] for n in wd.WAM_JOINTS]
+            model.dof_armature[dofs] = cable.rotor_inertia(DEFAULT.wam)
+        _WAM_PRIORS[key] = wc.parameters_of(wd.WamParams.from_mjcf(model, with_friction=kind == "model"))
+    return _WAM_PRIORS[key].copy()
 
 
 #: the WAM controllers a catch can run (``make_arm_controller``)
 ARM_CONTROLLERS = ("adaptive", "feedforward", "pd")
 
 
-def make_arm_controller(name: str = "adaptive", prior: str = "model"):
+def make_arm_controller(name: str = "adaptive", prior: str = "model", cable: CableDrive = DEFAULT.wam_cable):
     """The WAM's controller (2.1.1): Slotine-Li adaptive from ``prior``
-    (``wam_prior``; "adaptive"); the same law with the prior held fixed, no
-    adaptation (the feed-forward controller of 3.1.2, "feedforward"); or PD with
-    the prior's gravity ("pd", which the two priors share). All three have the
-    same K_P and K_D."""
+    (``wam_prior``, for an arm with ``cable``; "adaptive"); the same law with the
+    prior held fixed, no adaptation (the feed-forward controller of 3.1.2,
+    "feedforward"); or PD with the prior's gravity ("pd", which the two priors
+    share). All three have the same K_P and K_D."""
     from activecatch.control import wam_controllers as wc
     from activecatch.control import wam_dynamics as wd
 
     if name not in ARM_CONTROLLERS:
         raise ValueError(f"arm controller must be one of {', '.join(ARM_CONTROLLERS)}, got {name!r}")
-    a0 = wam_prior(prior)
+    a0 = wam_prior(prior, cable)
     if name == "pd":
         return wc.WamPDController(wd.WamModel(wd.WamParams.from_mjcf(wd.load_wam_model())))
     if name == "feedforward":
@@ -237,6 +245,9 @@ class CatchRecord:
     first_hand_contact: HandContact | None = None
     arm_controller: str = "adaptive"
     arm_prior: str = "model"
+    cable_hz: float | None = None  # the arm's cable transmissions (sim.wam_cable), None: rigid
+    # the WAM end point's true position (WAM frame) at the arm block's ticks: (t (N,), p (N, 3))
+    true_endpoint: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def _geom_ids(model, prefix: str) -> set[int]:
@@ -290,7 +301,8 @@ class TrueFlightPath:
 def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
                    eye_errors: bool = True, oracle: bool = False, policy_obj=None,
                    true_positions: bool = False, arm_controller: str = "adaptive",
-                   arm_prior: str = "model", thrower: ThrowerParams | None = None) -> CatchRecord:
+                   arm_prior: str = "model", thrower: ThrowerParams | None = None,
+                   cable_hz: float | None = None) -> CatchRecord:
     """One toss (see the module docstring). ``oracle``: the catcher is told the
     ball's true path at the release instead of measuring it (the eyes still
     run), to measure what the arm and hand alone can do. ``true_positions``: the
@@ -298,14 +310,18 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     of the triangulated one (``Catcher.use_true_positions``), to measure what the
     measurement errors cost. ``arm_controller``, ``arm_prior``: the WAM's controller
     ("adaptive", the thesis's, 2.1.1; "feedforward" or "pd" for comparison) and the
-    parameters it starts from (``make_arm_controller``)."""
+    parameters it starts from (``make_arm_controller``). ``cable_hz``: the arm's cable
+    transmissions as springs whose locked-rotor modes ring at this frequency
+    (``sim.wam_cable``; None, the default: a rigid arm)."""
     if oracle and true_positions:
         raise ValueError("oracle and true_positions are two different budgets: choose one")
     pol = policy_obj if policy_obj is not None else get_policy(policy)
-    controller = make_arm_controller(arm_controller, arm_prior)  # a bad name fails before any work
+    config = DEFAULT if cable_hz is None else dataclasses.replace(DEFAULT, wam_cable=CableDrive.uniform(cable_hz))
+    # a bad name fails before any work
+    controller = make_arm_controller(arm_controller, arm_prior, config.wam_cable)
     streams = toss_streams(seed)
     toss = sample_toss(seed, ThrowerParams() if thrower is None else thrower)
-    twin = Twin()
+    twin = Twin(config)
     twin.set_toss(toss)
     q_home = np.array(pol.home_q) if pol.home_q is not None else WAM_HOME
     twin.reset(q_home, TALON_OPEN)
@@ -345,8 +361,13 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 for n in ("talon_finger1", "talon_finger2")]
     first_hand_contact: list[HandContact | None] = [None]
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
+    # the arm's true end point at its ticks (both blocks run at 200 Hz), from the links' true angles:
+    # the site positions MuJoCo leaves after a step are those of the state before it
+    endpoint_t, endpoint_p = [], []
 
     def observe(t: float) -> None:
+        endpoint_t.append(t)
+        endpoint_p.append(wam_kin.endpoint(twin.arm.true_q()))
         if record:
             truth["t"].append(t)
             truth["ball"].append(twin.world_to_wam(twin.ball_position()))
@@ -410,7 +431,8 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     mode = None if held else _miss_mode(catcher, contact.t if contact else None)
     sim_seconds = twin.time
     truth = {k: np.array(v) for k, v in truth.items()}
-    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact, arm_controller, arm_prior)
+    return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact, arm_controller,
+                       arm_prior, cable_hz, (np.array(endpoint_t), np.array(endpoint_p).reshape(-1, 3)))
 
 
 class GraspJudge:
@@ -509,8 +531,11 @@ def summarise(rec: CatchRecord) -> dict:
         "first_hand_contact": _contact_summary(rec.first_hand_contact, log.t_catch, rec.toss.t_release),
         "arm_controller": rec.arm_controller,
         "arm_prior": rec.arm_prior,
-        # the arm's Cartesian tracking error in the last 0.2 s before the catch (5.1: within 1 cm)
+        "cable_hz": rec.cable_hz,
+        # the arm's Cartesian tracking error in the last 0.2 s before the catch (5.1: within 1 cm),
+        # as the resolvers see it, and of the end point's true position
         "arm_tracking_error": arm_tracking_error(rec),
+        "arm_tracking_error_true": None if rec.true_endpoint is None else arm_tracking_error(rec, true_endpoint=True),
         "calibration": rec.calibration,
         "sim_seconds": rec.sim_seconds,
     }

@@ -1,7 +1,8 @@
 """Loading the lab scene and naming its parts.
 
-``load_model()`` returns the whole scene as a ``mujoco.MjModel``; the names in
-``Names`` are the public contract other modules and users rely on.
+``load_model()`` returns the whole scene as a ``mujoco.MjModel``, with the WAM's
+cable transmissions (``sim.wam_cable``) as ``config.DEFAULT.wam_cable`` sets them;
+the names in ``Names`` are the public contract other modules and users rely on.
 """
 
 from __future__ import annotations
@@ -11,6 +12,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+
+from activecatch.config import DEFAULT, WAM_HOME_Q, CableDrive
+from activecatch.sim import wam_cable
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 SCENE_XML = MODELS_DIR / "scene.xml"
@@ -45,12 +49,23 @@ class Names:
 NAMES = Names()
 
 
-def load_model(path: str | Path | None = None) -> mujoco.MjModel:
-    """The whole lab scene (or another MJCF file) as a compiled ``MjModel``."""
+def load_model(path: str | Path | None = None, cable: CableDrive | None = None) -> mujoco.MjModel:
+    """The whole lab scene (or another MJCF file) as a compiled ``MjModel``.
+
+    ``cable``: the WAM's cable transmissions (``sim.wam_cable``); by default the
+    config's for the lab scene, and none (the file as written) for another file.
+    ``wam_cable.RIGID`` gives the scene's arm rigid."""
     path = Path(path) if path is not None else SCENE_XML
+    if cable is None:
+        cable = DEFAULT.wam_cable if path == SCENE_XML else wam_cable.RIGID
     # MuJoCo resolves nested model assets relative to the working directory
     # unless the top file is given with an absolute path.
-    return mujoco.MjModel.from_xml_path(str(path.resolve()))
+    rigid = mujoco.MjModel.from_xml_path(str(path.resolve()))
+    if cable.rigid:
+        return rigid
+    spec = mujoco.MjSpec.from_file(str(path.resolve()))
+    wam_cable.add_cable_drive(spec, cable, wam_cable.link_inertia_at(rigid, WAM_HOME_Q))
+    return spec.compile()
 
 
 def _ids(model: mujoco.MjModel, kind: mujoco.mjtObj, names) -> np.ndarray:
@@ -75,6 +90,16 @@ class SceneIndex:
         self.wam_qpos = model.jnt_qposadr[wam_j]
         self.wam_qvel = model.jnt_dofadr[wam_j]
         self.wam_ctrl = _ids(model, A, names.wam_motors)
+        # what the WAM's resolvers read: the motors (the rotors of a cable-driven arm), else the joints
+        rotors = [mujoco.mj_name2id(model, J, wam_cable.rotor_joint(i)) for i in range(1, len(wam_j) + 1)]
+        self.wam_cable = all(r >= 0 for r in rotors)
+        sensed = np.array(rotors) if self.wam_cable else wam_j
+        self.wam_rotor_qpos = model.jnt_qposadr[sensed] if self.wam_cable else None
+        self.wam_sensor_qpos = model.jnt_qposadr[sensed]
+        self.wam_sensor_qvel = model.jnt_dofadr[sensed]
+        self.wam_cable_tendons = (_ids(model, mujoco.mjtObj.mjOBJ_TENDON,
+                                       [wam_cable.cable_tendon(i) for i in range(1, len(wam_j) + 1)])
+                                  if self.wam_cable else None)
         self.talon_qpos = model.jnt_qposadr[talon_j]
         self.talon_qvel = model.jnt_dofadr[talon_j]
         self.talon_ctrl = _ids(model, A, names.talon_motors)

@@ -18,16 +18,14 @@ import mujoco
 import numpy as np
 
 from activecatch.checks import clip
-from activecatch.config import DEFAULT, Config
+from activecatch.config import DEFAULT, WAM_HOME_Q, Config
 from activecatch.hw.interfaces import JointState
 from activecatch.sim.runtime import MultiRateLoop
 from activecatch.sim.scene import NAMES, SceneIndex, load_model
 from activecatch.sim.thrower import ThrowerActor, Toss
 
-#: WAM joint angles of the ready pose between catches (choose): the upper arm
-#: leans toward the thrower and the open hand points at the thrower, 0.6 m out
-#: and 0.3 m above the shoulder, all joints mid-range.
-WAM_HOME = np.array([0.0, 0.4, 0.0, 1.6])
+#: WAM joint angles of the ready pose between catches (``config.WAM_HOME_Q``)
+WAM_HOME = np.array(WAM_HOME_Q)
 #: The "vertical zero position" of 4.8: the arm straight up.
 WAM_ZERO = np.zeros(4)
 TALON_OPEN = np.array([0.0, math.radians(70.0), math.radians(70.0)])
@@ -72,11 +70,13 @@ class TwinJointDevice:
     """
 
     def __init__(self, twin: "Twin", joint_names, qpos_idx, qvel_idx, ctrl_idx, sensor: SensorModel,
-                 servo_p_idx=None, servo_d_idx=None):
+                 servo_p_idx=None, servo_d_idx=None, sensor_qpos_idx=None):
         self._twin = twin
         self.joint_names = tuple(joint_names)
         self._qpos = _as_slice(qpos_idx)
         self._qvel = _as_slice(qvel_idx)
+        # where the sensors sit: the joints themselves, or (a cable-driven arm) the motors' rotors
+        self._sensed = self._qpos if sensor_qpos_idx is None else _as_slice(sensor_qpos_idx)
         self._ctrl = _as_slice(ctrl_idx)
         self._n = len(np.atleast_1d(qpos_idx))
         self._servo_p = None if servo_p_idx is None else _as_slice(servo_p_idx)
@@ -106,7 +106,7 @@ class TwinJointDevice:
 
     def _quantised(self) -> list[float]:
         """``_quantise`` of the joints' positions in plain floats, bit for bit."""
-        return [_rint(x / r) * r for x, r in zip(self._qpos_all[self._qpos].tolist(), self._res)]
+        return [_rint(x / r) * r for x, r in zip(self._qpos_all[self._sensed].tolist(), self._res)]
 
     def reset_sensors(self) -> None:
         self._q_meas = self._quantised()
@@ -207,10 +207,14 @@ class TwinJointDevice:
         return self._twin.data.qvel[self._qvel].copy()
 
     def set_q(self, q) -> None:
-        """Place the joints (initial conditions), at rest."""
+        """Place the joints (initial conditions), at rest (the arm's cables stretched by
+        what holds the links there: ``Twin.settle_cables``)."""
         self._twin.data.qpos[self._qpos] = q
         self._twin.data.qvel[self._qvel] = 0.0
-        mujoco.mj_forward(self._twin.model, self._twin.data)
+        if self is self._twin.arm:
+            self._twin.settle_cables()
+        else:
+            mujoco.mj_forward(self._twin.model, self._twin.data)
         self.reset_sensors()
 
 
@@ -219,7 +223,7 @@ class Twin:
 
     def __init__(self, config: Config = DEFAULT, model: mujoco.MjModel | None = None):
         self.config = config
-        self.model = model if model is not None else load_model()
+        self.model = model if model is not None else load_model(cable=config.wam_cable)
         expected_dt = config.rates.physics_dt
         if abs(self.model.opt.timestep - expected_dt) > 1e-12:
             raise ValueError(f"scene timestep {self.model.opt.timestep} s differs from the servo period {expected_dt} s")
@@ -230,7 +234,8 @@ class Twin:
         ix = self.ix
         wam_res = np.array(config.wam.joint_resolution)
         enc = np.full(2, config.feg.encoder_resolution)
-        self.arm = TwinJointDevice(self, NAMES.wam_joints, ix.wam_qpos, ix.wam_qvel, ix.wam_ctrl, SensorModel(wam_res))
+        self.arm = TwinJointDevice(self, NAMES.wam_joints, ix.wam_qpos, ix.wam_qvel, ix.wam_ctrl, SensorModel(wam_res),
+                                   sensor_qpos_idx=ix.wam_sensor_qpos)
         self.hand = TwinJointDevice(
             self, NAMES.talon_joints, ix.talon_qpos, ix.talon_qvel, ix.talon_ctrl,
             SensorModel(np.full(3, config.feg.encoder_resolution)), ix.talon_servo_p, ix.talon_servo_d,
@@ -258,10 +263,25 @@ class Twin:
         if self.thrower is not None:
             self.thrower.released = False
             self.thrower.apply(self.data, 0.0)
-        mujoco.mj_forward(self.model, self.data)
+        self.settle_cables()
         for dev in self._devices:
             dev.reset_sensors()
         self.loop.tick = 0
+
+    def settle_cables(self) -> None:
+        """Set each WAM rotor (a cable-driven arm, ``sim.wam_cable``) where its cable, stretched,
+        holds its link still against gravity as the links are now, at rest: rotor = link +
+        tau/k, tau the joint torque that holds the arm (``qfrc_bias`` at rest), so that the twin
+        starts in equilibrium. Then ``mj_forward``. A rigid arm only gets the ``mj_forward``."""
+        m, d, ix = self.model, self.data, self.ix
+        if ix.wam_cable:
+            d.qvel[ix.wam_qvel] = 0.0
+            d.qvel[ix.wam_sensor_qvel] = 0.0
+            d.qpos[ix.wam_rotor_qpos] = d.qpos[ix.wam_qpos]
+            mujoco.mj_forward(m, d)
+            k = m.tendon_stiffness[ix.wam_cable_tendons]
+            d.qpos[ix.wam_rotor_qpos] = d.qpos[ix.wam_qpos] + d.qfrc_bias[ix.wam_qvel] / k
+        mujoco.mj_forward(m, d)
 
     def set_toss(self, toss: Toss) -> None:
         """Put the ball in the thrower's hand for this toss (time restarts at 0)."""
