@@ -4,9 +4,10 @@
 time, carries the ball in the thrower's hand until release, and exposes the
 arm, hand, gimbals and cameras as the devices of ``activecatch.hw``: joint
 sensors that quantise like the hardware (12-bit resolvers on the WAM's motors
-seen through the cable reductions, 2.1.1; optical encoders on the FEGs and
-Talon) and velocity estimates made from those quantised positions, torque
-commands saturated at the motors' limits.
+seen through the cable reductions, 2.1.1, which read the rotors when the arm's
+cables stretch, ``sim.wam_cable``; optical encoders on the FEGs and Talon) and
+velocity estimates made from those quantised positions, torque commands
+saturated at the motors' limits.
 """
 
 from __future__ import annotations
