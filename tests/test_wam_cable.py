@@ -174,5 +174,5 @@ def test_the_sweep_runs_each_setting_at_each_stiffness_on_the_same_toss(tmp_path
     assert len(seeds) == 1
     assert s["cables"]["rigid"]["paired_with_rigid"] is None
     assert set(s["cables"]["20Hz"]["paired_with_rigid"]) == set(cs.SWEPT)
-    assert s["caught"]["20Hz"]["pd"] == s["cables"]["20Hz"]["settings"]["pd"]["caught"]
+    assert s["caught_pd"]["20Hz"] == s["cables"]["20Hz"]["settings"]["pd"]["caught"]
     assert (tmp_path / "cable_stiffness.png").stat().st_size > 0

@@ -118,7 +118,8 @@ def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, po
         "tosses": int(tosses),
         "backend": backend,
         "settings": list(SWEPT),
-        "caught": {c: {k: b["settings"][k]["caught"] for k in SWEPT} for c, b in cables.items()},
+        # per setting, caught at each stiffness (flat, for the terminal's headline)
+        **{f"caught_{k}": {c: b["settings"][k]["caught"] for c, b in cables.items()} for k in SWEPT},
         "cables": cables,
         "errors": sum(b["settings"][k]["errors"] for b in cables.values() for k in SWEPT),
         "thesis_reference": {"arm": "cable driven, no backlash; resolvers on the motors (2.1.1)",
