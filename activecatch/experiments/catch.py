@@ -361,7 +361,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 for n in ("talon_finger1", "talon_finger2")]
     first_hand_contact: list[HandContact | None] = [None]
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
-    # the arm's true end point at its ticks (both blocks run at 200 Hz), from the links' true angles:
+    # the arm's true end point at its ticks (both blocks run at the arm's rate), from the links' true angles:
     # the site positions MuJoCo leaves after a step are those of the state before it
     endpoint_t, endpoint_p = [], []
 
@@ -382,7 +382,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
         if first_hand_contact[0] is None and t > toss.t_release:
             first_hand_contact[0] = _first_contact(twin, hand_geoms, t)
 
-    twin.loop.add_block("observe", 200.0, observe)
+    twin.loop.add_block("observe", rates.arm_control_hz, observe)  # at the arm log's ticks (true_endpoint)
     t_end_max = toss.t_release + 2.5
 
     def finished() -> bool:
