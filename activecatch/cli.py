@@ -50,13 +50,20 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _cable_hz(text: str) -> float:
+def _frequency_hz(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a frequency in Hz, got {text!r}") from None
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"must be a positive frequency in Hz, got {text!r}")
+    return value
+
+
+def _arm_hz(text: str) -> float:
+    value = _frequency_hz(text)
+    if value > 2000.0:
+        raise argparse.ArgumentTypeError(f"must be at most the physics' 2000 Hz, got {text!r}")
     return value
 
 
@@ -119,9 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
                             "instead of the thesis's 1.5-2.5 m")
     catch.add_argument("--true-flight", action="store_true",
                        help="give the catcher the ball's true flight at the release instead of the eyes' fit")
-    catch.add_argument("--cable-hz", type=_cable_hz, default=None, metavar="HZ",
+    catch.add_argument("--cable-hz", type=_frequency_hz, default=None, metavar="HZ",
                        help="the arm's cable transmissions as springs, each joint's locked-rotor mode at HZ "
                             "(default: a rigid arm)")
+    catch.add_argument("--arm-hz", type=_arm_hz, default=None, metavar="HZ",
+                       help="run the arm's loop (trajectory, adaptation, control) at HZ instead of 200 Hz (2.2)")
     catch.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
 
     camp = sub.add_parser("campaign", help="N seeded catches on W processes: success rate and misses by mode (5.2)")
@@ -156,8 +165,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="catching policy (the experiments above but snatch-vs-catch; each has its default)")
     exp.add_argument("--workers", type=_positive_int, default=None,
                      help=f"worker processes, or tosses in flight on Ray ({TOSS_EXPERIMENTS})")
-    exp.add_argument("--cable-hz", type=_cable_hz, default=None, metavar="HZ",
+    exp.add_argument("--cable-hz", type=_frequency_hz, default=None, metavar="HZ",
                      help="the arm's cable transmissions as springs of this locked-rotor frequency (arm-control only)")
+    exp.add_argument("--arm-hz", type=_arm_hz, default=None, metavar="HZ",
+                     help="the arm's loop at HZ instead of 200 Hz (arm-control only)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
     _add_backend_options(exp, f"the tosses ({TOSS_EXPERIMENTS})")
@@ -231,6 +242,7 @@ def _main(argv: list[str] | None) -> int:
             "--workers": (args.workers is not None and {"workers": args.workers}, "workers" in takes),
             "--rendered": (args.rendered and {"rendered": True}, EXPERIMENTS[args.name][2]),
             "--cable-hz": (args.cable_hz is not None and {"cable_hz": args.cable_hz}, "cable_hz" in takes),
+            "--arm-hz": (args.arm_hz is not None and {"arm_hz": args.arm_hz}, "arm_hz" in takes),
         }
         options = {}
         for flag, (keywords, accepted) in given.items():
@@ -268,7 +280,8 @@ def _catch(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     video = None if args.no_video else out / "catch.mp4"
     rec = simulate_catch(args.seed, args.policy, video_path=video, arm_controller=args.arm_controller,
-                         thrower=thrower, oracle=args.true_flight, cable_hz=args.cable_hz)
+                         thrower=thrower, oracle=args.true_flight, cable_hz=args.cable_hz,
+                         arm_hz=args.arm_hz)
     summary = summarise(rec)
     summary["toss_band"], summary["true_flight"] = args.toss_band, args.true_flight
     summary["fit_constants_table"] = table_5_1_rows(rec)

@@ -54,6 +54,8 @@ def run_cli(*args):
     ["experiment", "arm-control", "--out", "/tmp/x", "--cable-hz", "nan"],
     ["experiment", "toss-speed", "--out", "/tmp/x", "--cable-hz", "20"],
     ["experiment", "cable-stiffness", "--out", "/tmp/x", "--cable-hz", "20"],  # it sweeps them itself
+    ["catch", "--arm-hz", "4000", "--out", "/tmp/x"],
+    ["experiment", "toss-speed", "--out", "/tmp/x", "--arm-hz", "400"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -88,6 +90,8 @@ def test_experiment_options_reach_the_run(name, tmp_path, monkeypatch, capsys):
         assert main([*argv, "--policy", "snatch"]) == 0 and seen["policy"] == "snatch"
     if "cable_hz" in inspect.signature(module.run).parameters:
         assert main([*argv, "--cable-hz", "20"]) == 0 and seen["cable_hz"] == 20.0
+    if "arm_hz" in inspect.signature(module.run).parameters:
+        assert main([*argv, "--arm-hz", "400"]) == 0 and seen["arm_hz"] == 400.0
 
 
 def test_an_experiment_whose_tosses_raised_exits_1(tmp_path, monkeypatch, capsys):
@@ -115,8 +119,8 @@ def test_catch_passes_the_arm_controller(tmp_path, catch_spy):
     assert seen["thrower"] is None and seen["oracle"] is False  # the thesis's tosses, the eyes' fit
     assert seen["cable_hz"] is None  # a rigid arm unless asked
     with pytest.raises(SpyStop):
-        main(["catch", "--seed", "3", "--cable-hz", "12.5", "--out", str(tmp_path), "--no-video"])
-    assert seen["cable_hz"] == 12.5
+        main(["catch", "--seed", "3", "--cable-hz", "12.5", "--arm-hz", "400", "--out", str(tmp_path), "--no-video"])
+    assert seen["cable_hz"] == 12.5 and seen["arm_hz"] == 400.0
 
 
 def test_catch_throws_from_a_toss_band(tmp_path, catch_spy):

@@ -176,3 +176,16 @@ def test_the_sweep_runs_each_setting_at_each_stiffness_on_the_same_toss(tmp_path
     assert set(s["cables"]["20Hz"]["paired_with_rigid"]) == set(cs.SWEPT)
     assert s["caught_pd"]["20Hz"] == s["cables"]["20Hz"]["settings"]["pd"]["caught"]
     assert (tmp_path / "cable_stiffness.png").stat().st_size > 0
+
+
+def test_the_arms_loop_can_run_faster_than_the_thesiss():
+    from activecatch.experiments.arm_tracking import arm_series
+    from activecatch.experiments.catch import simulate_catch, summarise
+
+    rec = simulate_catch(5, "improved", record=False, cable_hz=12.0, arm_hz=400.0)
+    line = summarise(rec)
+    assert line["arm_hz"] == 400.0 and line["arm_tracking_error_true"]["overall_max_m"] is not None
+    assert np.diff(arm_series(rec)["t"][:20]) == pytest.approx(np.full(19, 1 / 400.0))
+    for bad in (0.0, -200.0, 4000.0, float("nan")):
+        with pytest.raises(ValueError):
+            simulate_catch(5, "improved", record=False, arm_hz=bad)

@@ -101,7 +101,8 @@ def reference_setting(policy: str) -> str:
     return next(iter(SETTINGS))
 
 
-def arm_control_worker(seed: int, policy: str, setting: str, cable_hz: float | None = None) -> dict:
+def arm_control_worker(seed: int, policy: str, setting: str, cable_hz: float | None = None,
+                       arm_hz: float | None = None) -> dict:
     """One toss under one of ``SETTINGS`` (module level: the "spawn" processes and Ray pickle it by name)."""
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.experiments.catch import simulate_catch, summarise
@@ -111,7 +112,7 @@ def arm_control_worker(seed: int, policy: str, setting: str, cable_hz: float | N
     if a.catch_gain is not None:
         pol = dataclasses.replace(pol, catch_adaptation_gain=a.catch_gain, adaptation_gain_after_catch=a.gain_after_catch)
     rec = simulate_catch(seed, policy, record=False, policy_obj=pol, arm_controller=a.controller, arm_prior=a.prior,
-                         cable_hz=cable_hz)
+                         cable_hz=cable_hz, arm_hz=arm_hz)
     return {**summarise(rec), "arm_setting": setting}
 
 
@@ -121,6 +122,8 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
     names = list(by_setting)
     rate_bars(ax0, [summary["settings"][k] for k in names], [LABELS[k] for k in names])
     arm = "rigid arm" if summary["cable_hz"] is None else f"cables at {summary['cable_hz']:g} Hz"
+    if summary.get("arm_hz") is not None:
+        arm += f", arm loop at {summary['arm_hz']:g} Hz"
     ax0.set_title(f"{summary['policy']} policy, {summary['tosses']} tosses (seed {summary['seed']}), {arm}", fontsize=9)
     worst = [[100 * r["arm_tracking_error"]["max_m"] for r in by_setting[k]
               if (r.get("arm_tracking_error") or {}).get("max_m") is not None] for k in names]
@@ -138,15 +141,18 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "thesis",
         progress: bool = True, backend: str = "processes", ray_address: str | None = None,
-        cable_hz: float | None = None) -> dict:
+        cable_hz: float | None = None, arm_hz: float | None = None) -> dict:
     """Every one of ``SETTINGS`` on the same ``tosses`` seeded tosses of ``policy`` (module
     docstring), on ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster),
-    with the arm rigid or (``cable_hz``) with its cables as springs."""
+    with the arm rigid or (``cable_hz``) with its cables as springs, and its loop at the
+    thesis's 200 Hz or at ``arm_hz``."""
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.config import CableDrive
 
     get_policy(policy)  # an unknown policy fails before any work
     CableDrive.uniform(cable_hz)  # so does a bad cable frequency
+    if arm_hz is not None and not (np.isfinite(arm_hz) and 0.0 < arm_hz <= 2000.0):
+        raise ValueError(f"the arm's rate must be in (0, 2000] Hz, got {arm_hz!r}")
     seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
@@ -154,7 +160,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
         by_setting = {k: run_tosses(seeds, policy, workers, out / k / "results.jsonl",
-                                    fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz), progress=progress, desc=k,
+                                    fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz, arm_hz=arm_hz), progress=progress, desc=k,
                                     backend=backend, ray_address=ray_address)
                       for k in SETTINGS}
     # each setting also counted as the thesis counted its 53 of 75 (5.2)
@@ -167,6 +173,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "tosses": int(tosses),
         "backend": backend,
         "cable_hz": cable_hz,
+        "arm_hz": arm_hz,
         "success_rate": {k: settings[k]["success_rate"] for k in SETTINGS},
         "within_1cm": {k: settings[k]["arm_tracking"]["within_1cm"] for k in SETTINGS},
         "median_worst_error_m": {k: settings[k]["arm_tracking"]["max"]["median_m"] for k in SETTINGS},

@@ -246,6 +246,7 @@ class CatchRecord:
     arm_controller: str = "adaptive"
     arm_prior: str = "model"
     cable_hz: float | None = None  # the arm's cable transmissions (sim.wam_cable), None: rigid
+    arm_hz: float = DEFAULT.rates.arm_control_hz  # the arm block's rate
     # the WAM end point's true position (WAM frame) at the arm block's ticks: (t (N,), p (N, 3))
     true_endpoint: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -302,7 +303,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                    eye_errors: bool = True, oracle: bool = False, policy_obj=None,
                    true_positions: bool = False, arm_controller: str = "adaptive",
                    arm_prior: str = "model", thrower: ThrowerParams | None = None,
-                   cable_hz: float | None = None) -> CatchRecord:
+                   cable_hz: float | None = None, arm_hz: float | None = None) -> CatchRecord:
     """One toss (see the module docstring). ``oracle``: the catcher is told the
     ball's true path at the release instead of measuring it (the eyes still
     run), to measure what the arm and hand alone can do. ``true_positions``: the
@@ -312,11 +313,16 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     ("adaptive", the thesis's, 2.1.1; "feedforward" or "pd" for comparison) and the
     parameters it starts from (``make_arm_controller``). ``cable_hz``: the arm's cable
     transmissions as springs whose locked-rotor modes ring at this frequency
-    (``sim.wam_cable``; None, the default: a rigid arm)."""
+    (``sim.wam_cable``; None, the default: a rigid arm). ``arm_hz``: the arm block's
+    rate (trajectory, adaptation, control; None: the thesis's 200 Hz, 2.2)."""
     if oracle and true_positions:
         raise ValueError("oracle and true_positions are two different budgets: choose one")
     pol = policy_obj if policy_obj is not None else get_policy(policy)
     config = DEFAULT if cable_hz is None else dataclasses.replace(DEFAULT, wam_cable=CableDrive.uniform(cable_hz))
+    if arm_hz is not None:
+        if not (math.isfinite(arm_hz) and 0.0 < arm_hz <= config.rates.servo_hz):
+            raise ValueError(f"the arm's rate must be in (0, {config.rates.servo_hz:g}] Hz, got {arm_hz!r}")
+        config = dataclasses.replace(config, rates=dataclasses.replace(config.rates, arm_control_hz=float(arm_hz)))
     # a bad name fails before any work
     controller = make_arm_controller(arm_controller, arm_prior, config.wam_cable)
     streams = toss_streams(seed)
@@ -432,7 +438,8 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     sim_seconds = twin.time
     truth = {k: np.array(v) for k, v in truth.items()}
     return CatchRecord(seed, pol.name, held, mode, log, truth, cal_info, sim_seconds, toss, contact, arm_controller,
-                       arm_prior, cable_hz, (np.array(endpoint_t), np.array(endpoint_p).reshape(-1, 3)))
+                       arm_prior, cable_hz, rates.arm_control_hz,
+                       (np.array(endpoint_t), np.array(endpoint_p).reshape(-1, 3)))
 
 
 class GraspJudge:
@@ -532,6 +539,7 @@ def summarise(rec: CatchRecord) -> dict:
         "arm_controller": rec.arm_controller,
         "arm_prior": rec.arm_prior,
         "cable_hz": rec.cable_hz,
+        "arm_hz": rec.arm_hz,
         # the arm's Cartesian tracking error in the last 0.2 s before the catch (5.1: within 1 cm),
         # as the resolvers see it, and of the end point's true position
         "arm_tracking_error": arm_tracking_error(rec),
