@@ -13,9 +13,8 @@ the motor's torque) and the link, coupled by a torsional spring and damper,
 acting on the link, and its reaction on the rotor. In MuJoCo: a massless body on the
 joint's own axis, carried by the link's parent, with a hinge ``wam_r<i>`` that holds the
 rotor's inertia (as armature) and the joint's damping and frictionloss, and is what the motor
-``wam_m<i>`` drives; and a
-fixed tendon ``wam_cable<i>`` (``wam_j<i>`` - ``wam_r<i>``) whose stiffness and damping
-are k and c. The rotor's gyroscopic coupling is left out, as in Spong's model. The joint
+``wam_m<i>`` drives; and a fixed tendon ``wam_cable<i>`` (``wam_j<i>`` - ``wam_r<i>``) whose
+stiffness and damping are k and c. The rotor's gyroscopic coupling is left out, as in Spong's model. The joint
 limits stay on the links (the stops are at the joints). The twin's resolvers read the
 rotors (``sim.twin``): the stack sees the motor side, as the thesis's controller did, and
 the link is deflected from it by the torque the cable carries over k.
@@ -28,8 +27,8 @@ motors), 0.074 and 0.043 kg m^2. With the chosen armature, 8-16 times less, ever
 (12-30 Hz) lets the stack's 200 Hz controller (K_D 25 N m s/rad on J1, J2) shake the arm
 apart: above the cable's mode the motor feels its rotor alone, and K_D dt / J_rotor is 9 for
 J1, far past the sampled derivative's limit of about 2; with Barrett's drive inertia it is 1.2.
-The stack's prior keeps the rigid arm's armature (``experiments.catch.wam_prior``): the adaptive
-controller has the rest to learn.
+The stack's identified prior takes the same rotor inertia (``experiments.catch.wam_prior(kind,
+cable)``), as a rigid-body identification would find it; the stretch stays unmodelled.
 
 Magnitudes of the springs (the thesis gives none, nor does any public source found for the WAM).
 ``CableDrive.locked_rotor_hz``: each joint's stiffness is set so that its link, with the rotor
@@ -46,9 +45,13 @@ damps it too), c = 2 zeta sqrt(k I_link).
 
 Because no figure pins k, the twin's default arm stays rigid (``config.Config.wam_cable``:
 ``CableDrive()``, the scene as ``wam.xml`` writes it), and the cables are a setting that
-``simulate_catch(cable_hz=...)``, ``activecatch catch --cable-hz`` and ``experiment arm-control
---cable-hz`` measure: what a compliant transmission does to the catch, the tracking error the
-resolvers report, and the end point's true error (``experiments.arm_tracking``).
+``simulate_catch(cable_hz=...)``, ``activecatch catch --cable-hz``, ``experiment arm-control
+--cable-hz`` and ``experiment cable-stiffness`` (a sweep) measure: what a compliant transmission
+does to the catch, the tracking error the resolvers report, and the end point's true error
+(``experiments.arm_tracking``). Measured (README, "The arm's cables"): under the thesis's 200 Hz
+loop the adaptive law's estimates drift where the cables are soft (12-20 Hz) and its gains large,
+and at any gain where the transmissions' modes come near the loop's 100 Hz Nyquist frequency
+(60 Hz cables: free modes at 84-124 Hz); with the loop at 400 Hz neither happens.
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ def rotor_joint(i: int) -> str:
 
 
 def cable_tendon(i: int) -> str:
+    """The name of joint ``i``'s (1-4) cable, the spring tendon between rotor and link."""
     return f"wam_cable{i}"
 
 
