@@ -61,9 +61,11 @@ def _frequency_hz(text: str) -> float:
 
 
 def _arm_hz(text: str) -> float:
+    from activecatch.config import DEFAULT
+
     value = _frequency_hz(text)
-    if value > 2000.0:
-        raise argparse.ArgumentTypeError(f"must be at most the physics' 2000 Hz, got {text!r}")
+    if value > DEFAULT.rates.servo_hz:
+        raise argparse.ArgumentTypeError(f"must be at most the physics' {DEFAULT.rates.servo_hz:g} Hz, got {text!r}")
     return value
 
 

@@ -147,12 +147,10 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     with the arm rigid or (``cable_hz``) with its cables as springs, and its loop at the
     thesis's 200 Hz or at ``arm_hz``."""
     from activecatch.behaviours.catching import policy as get_policy
-    from activecatch.config import CableDrive
+    from activecatch.experiments.catch import twin_config
 
     get_policy(policy)  # an unknown policy fails before any work
-    CableDrive.uniform(cable_hz)  # so does a bad cable frequency
-    if arm_hz is not None and not (np.isfinite(arm_hz) and 0.0 < arm_hz <= 2000.0):
-        raise ValueError(f"the arm's rate must be in (0, 2000] Hz, got {arm_hz!r}")
+    twin_config(cable_hz, arm_hz)  # so do bad cables or a bad arm rate
     seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)

@@ -28,7 +28,6 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter, ScalarFormatter
 
-from activecatch.config import CableDrive
 from activecatch.experiments.arm_control import LABELS, arm_control_worker
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, run_tosses,
@@ -90,10 +89,11 @@ def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, po
     """Every one of ``SWEPT`` at every one of ``CABLE_HZ`` on the same ``tosses`` seeded tosses
     of ``policy`` (module docstring), on ``backend`` (``campaign.run_tosses``)."""
     from activecatch.behaviours.catching import policy as get_policy
+    from activecatch.experiments.catch import twin_config
 
     get_policy(policy)  # an unknown policy fails before any work
     for hz in CABLE_HZ:
-        CableDrive.uniform(hz)
+        twin_config(hz)
     seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)

@@ -44,7 +44,7 @@ from activecatch.behaviours.catching import CALIBRATIONS, Calibration, Catcher, 
 from activecatch.behaviours.eyes import EyeSystem
 from activecatch.calibration.fit import fit_planar
 from activecatch.calibration.joints import fit_planar_with_joints
-from activecatch.config import DEFAULT, CableDrive
+from activecatch.config import DEFAULT, CableDrive, Config
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
 from activecatch.experiments.arm_tracking import arm_tracking_error
@@ -299,6 +299,18 @@ class TrueFlightPath:
         return (1 - w) * self.p[i] + w * self.p[i + 1], (1 - w) * self.v[i] + w * self.v[i + 1]
 
 
+def twin_config(cable_hz: float | None = None, arm_hz: float | None = None) -> Config:
+    """The twin's configuration for a catch: ``DEFAULT`` with the arm's cables as springs of
+    ``cable_hz`` (``sim.wam_cable``; None: rigid) and its loop at ``arm_hz`` (None: the thesis's
+    200 Hz, 2.2). Bad values raise ``ValueError``, so a run can check them before any work."""
+    config = DEFAULT if cable_hz is None else dataclasses.replace(DEFAULT, wam_cable=CableDrive.uniform(cable_hz))
+    if arm_hz is not None:
+        if not (math.isfinite(arm_hz) and 0.0 < arm_hz <= config.rates.servo_hz):
+            raise ValueError(f"the arm's rate must be in (0, {config.rates.servo_hz:g}] Hz, got {arm_hz!r}")
+        config = dataclasses.replace(config, rates=dataclasses.replace(config.rates, arm_control_hz=float(arm_hz)))
+    return config
+
+
 def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video_path=None,
                    eye_errors: bool = True, oracle: bool = False, policy_obj=None,
                    true_positions: bool = False, arm_controller: str = "adaptive",
@@ -318,11 +330,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     if oracle and true_positions:
         raise ValueError("oracle and true_positions are two different budgets: choose one")
     pol = policy_obj if policy_obj is not None else get_policy(policy)
-    config = DEFAULT if cable_hz is None else dataclasses.replace(DEFAULT, wam_cable=CableDrive.uniform(cable_hz))
-    if arm_hz is not None:
-        if not (math.isfinite(arm_hz) and 0.0 < arm_hz <= config.rates.servo_hz):
-            raise ValueError(f"the arm's rate must be in (0, {config.rates.servo_hz:g}] Hz, got {arm_hz!r}")
-        config = dataclasses.replace(config, rates=dataclasses.replace(config.rates, arm_control_hz=float(arm_hz)))
+    config = twin_config(cable_hz, arm_hz)
     # a bad name fails before any work
     controller = make_arm_controller(arm_controller, arm_prior, config.wam_cable)
     streams = toss_streams(seed)

@@ -71,13 +71,15 @@ class TwinJointDevice:
     """
 
     def __init__(self, twin: "Twin", joint_names, qpos_idx, qvel_idx, ctrl_idx, sensor: SensorModel,
-                 servo_p_idx=None, servo_d_idx=None, sensor_qpos_idx=None):
+                 servo_p_idx=None, servo_d_idx=None, sensor_qpos_idx=None, settle=None):
         self._twin = twin
         self.joint_names = tuple(joint_names)
         self._qpos = _as_slice(qpos_idx)
         self._qvel = _as_slice(qvel_idx)
         # where the sensors sit: the joints themselves, or (a cable-driven arm) the motors' rotors
         self._sensed = self._qpos if sensor_qpos_idx is None else _as_slice(sensor_qpos_idx)
+        # what makes a placed state consistent (the arm's cables: Twin.settle_cables); else mj_forward
+        self._settle = settle if settle is not None else (lambda: mujoco.mj_forward(twin.model, twin.data))
         self._ctrl = _as_slice(ctrl_idx)
         self._n = len(np.atleast_1d(qpos_idx))
         self._servo_p = None if servo_p_idx is None else _as_slice(servo_p_idx)
@@ -212,10 +214,7 @@ class TwinJointDevice:
         what holds the links there: ``Twin.settle_cables``)."""
         self._twin.data.qpos[self._qpos] = q
         self._twin.data.qvel[self._qvel] = 0.0
-        if self is self._twin.arm:
-            self._twin.settle_cables()
-        else:
-            mujoco.mj_forward(self._twin.model, self._twin.data)
+        self._settle()
         self.reset_sensors()
 
 
@@ -236,7 +235,7 @@ class Twin:
         wam_res = np.array(config.wam.joint_resolution)
         enc = np.full(2, config.feg.encoder_resolution)
         self.arm = TwinJointDevice(self, NAMES.wam_joints, ix.wam_qpos, ix.wam_qvel, ix.wam_ctrl, SensorModel(wam_res),
-                                   sensor_qpos_idx=ix.wam_sensor_qpos)
+                                   sensor_qpos_idx=ix.wam_sensor_qpos, settle=self.settle_cables)
         self.hand = TwinJointDevice(
             self, NAMES.talon_joints, ix.talon_qpos, ix.talon_qvel, ix.talon_ctrl,
             SensorModel(np.full(3, config.feg.encoder_resolution)), ix.talon_servo_p, ix.talon_servo_d,
