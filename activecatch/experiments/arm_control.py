@@ -158,8 +158,8 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
         by_setting = {k: run_tosses(seeds, policy, workers, out / k / "results.jsonl",
-                                    fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz, arm_hz=arm_hz), progress=progress, desc=k,
-                                    backend=backend, ray_address=ray_address)
+                                    fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz, arm_hz=arm_hz),
+                                    progress=progress, desc=k, backend=backend, ray_address=ray_address)
                       for k in SETTINGS}
     # each setting also counted as the thesis counted its 53 of 75 (5.2)
     settings = {k: {**summarise_results(v), "repeatability": repeatability(v)} for k, v in by_setting.items()}
