@@ -91,3 +91,28 @@ def test_servo_lists_rejects_the_wrong_number_of_joints(twin):
     for args in (([0.0], [0.0, 0.0], None), ([0.0, 0.0], [0.0, 0.0, 0.0], None), ([0.0, 0.0], [0.0, 0.0], [1.0])):
         with pytest.raises(ValueError, match="expected 2"):
             dev.servo_lists(args[0], args[1], gains, args[2])
+
+
+def test_poses_now_are_the_present_state_s_while_data_s_lag_a_step():
+    """After a step MuJoCo's site poses are those of the state before it; ``poses_now`` gives the
+    present ones (the catch's ground truth of the hand, experiments/catch.py, reads them)."""
+    import mujoco
+
+    twin = Twin()
+    m, d = twin.model, twin.data
+    site = twin.ix.wam_endpoint_site
+    d.qvel[twin.ix.wam_qvel] = [1.5, -1.0, 2.0, 1.0]  # the arm swinging, no torques
+    for _ in range(3):
+        twin.step_physics()
+    fresh = mujoco.MjData(m)
+    fresh.qpos[:], fresh.mocap_pos[:], fresh.mocap_quat[:] = d.qpos, d.mocap_pos, d.mocap_quat
+    mujoco.mj_kinematics(m, fresh)
+    now = twin.poses_now()
+    assert np.array_equal(now.site_xpos[site], fresh.site_xpos[site])
+    assert np.array_equal(now.xmat, fresh.xmat)
+    # data's own site is a step behind: the end point moved ~1 mm in that 0.5 ms
+    assert np.linalg.norm(d.site_xpos[site] - now.site_xpos[site]) > 2e-4
+    # poses_now leaves the simulation's own data alone
+    before = d.site_xpos.copy()
+    twin.poses_now()
+    assert np.array_equal(d.site_xpos, before)

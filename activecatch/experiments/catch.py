@@ -376,19 +376,21 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     first_hand_contact: list[HandContact | None] = [None]
     centre = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, "talon_grasp_centre")
     # the arm's true end point at its ticks (both blocks run at the arm's rate), from the links' true angles:
-    # the site positions MuJoCo leaves after a step are those of the state before it
+    # the site positions MuJoCo leaves after a step are those of the state before it (Twin.poses_now)
     endpoint_t, endpoint_p = [], []
 
     def observe(t: float) -> None:
         endpoint_t.append(t)
         endpoint_p.append(wam_kin.endpoint(twin.arm.true_q()))
         if record:
+            poses = twin.poses_now()  # the hand where the ball is: both at the present state
+            p_hand = poses.site_xpos[centre]
             truth["t"].append(t)
             truth["ball"].append(twin.world_to_wam(twin.ball_position()))
-            truth["hand"].append(twin.world_to_wam(twin.data.site_xpos[centre]))
+            truth["hand"].append(twin.world_to_wam(p_hand))
             # the ball's centre in the palm's frame, relative to the grasp centre (x: across the fingers)
-            R_world_palm = twin.data.xmat[palm].reshape(3, 3)
-            truth["ball_in_hand"].append(R_world_palm.T @ (twin.ball_position() - twin.data.site_xpos[centre]))
+            R_world_palm = poses.xmat[palm].reshape(3, 3)
+            truth["ball_in_hand"].append(R_world_palm.T @ (twin.ball_position() - p_hand))
             truth["fingers"].append(twin.data.qpos[finger_q].copy())
         watch_contact(t)
 

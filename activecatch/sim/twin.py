@@ -228,6 +228,7 @@ class Twin:
         if abs(self.model.opt.timestep - expected_dt) > 1e-12:
             raise ValueError(f"scene timestep {self.model.opt.timestep} s differs from the servo period {expected_dt} s")
         self.data = mujoco.MjData(self.model)
+        self._poses: mujoco.MjData | None = None  # poses_now's scratch copy
         self.ix = SceneIndex(self.model)
         self.thrower: ThrowerActor | None = None
         self.loop = MultiRateLoop(self.step_physics, config.rates, advance=self.advance)
@@ -317,6 +318,21 @@ class Twin:
 
     def world_to_feg(self, p_world) -> np.ndarray:
         return self.config.room.world_to_feg(p_world)
+
+    def poses_now(self) -> mujoco.MjData:
+        """A scratch copy of the state whose body, geom and site poses are those of the present
+        joint angles. After ``mj_step`` the poses in ``data`` are still those of the state before
+        the step (MuJoCo computes them before it integrates), one step (0.5 ms) behind ``qpos``:
+        a hand moving at 3 m/s is then 1.5 mm from where its site says. Only the positions are
+        brought up to date (``mj_kinematics``); the scratch copy is reused by the next call."""
+        if self._poses is None:
+            self._poses = mujoco.MjData(self.model)
+        s, d = self._poses, self.data
+        s.qpos[:] = d.qpos
+        s.mocap_pos[:] = d.mocap_pos
+        s.mocap_quat[:] = d.mocap_quat
+        mujoco.mj_kinematics(self.model, s)
+        return s
 
     def endpoint_world(self) -> np.ndarray:
         return self.data.site_xpos[self.ix.wam_endpoint_site].copy()
