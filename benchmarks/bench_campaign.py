@@ -53,7 +53,7 @@ PARTS = {
 }
 
 
-#: a toss's phases, by simulated time: (label, start, end) from the toss and the catcher's log
+#: a toss's phases, split by simulated time at the release and at the catch time (``PhaseClock.split``)
 PHASES = ("before the release", "in flight", "after the catch")
 
 
