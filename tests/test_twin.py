@@ -110,6 +110,7 @@ def test_poses_now_are_the_present_state_s_while_data_s_lag_a_step():
     now = twin.poses_now()
     assert np.array_equal(now.site_xpos[site], fresh.site_xpos[site])
     assert np.array_equal(now.xmat, fresh.xmat)
+    assert np.array_equal(twin.endpoint_world(), fresh.site_xpos[site])
     # data's own site is a step behind: the end point moved ~1 mm in that 0.5 ms
     assert np.linalg.norm(d.site_xpos[site] - now.site_xpos[site]) > 2e-4
     # poses_now leaves the simulation's own data alone

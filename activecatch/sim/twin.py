@@ -335,4 +335,5 @@ class Twin:
         return s
 
     def endpoint_world(self) -> np.ndarray:
-        return self.data.site_xpos[self.ix.wam_endpoint_site].copy()
+        """The arm's end point (world frame) at the present joint angles (``poses_now``)."""
+        return self.poses_now().site_xpos[self.ix.wam_endpoint_site].copy()
