@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,9 +35,18 @@ def _seed(text: str) -> int:
 
 
 def _out_dir(text: str) -> Path:
+    """The output folder, checked before any work: a folder this process may write in, or
+    one it can make (its nearest existing ancestor is such a folder). Nothing is made here."""
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"--out {text!r} exists and is not a folder")
+    ancestor = path.absolute()
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise argparse.ArgumentTypeError(f"--out {text!r} cannot be made: {str(ancestor)!r} is not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"--out {text!r}: {str(ancestor)!r} is not writable")
     return path
 
 
@@ -185,9 +195,28 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+@contextmanager
+def _out_errors(args: argparse.Namespace):
+    """The output folder (or a folder above it) that cannot be made, e.g. where the access test
+    of ``_out_dir`` passes but the file system refuses, as a ``CliError``; nothing was written."""
+    try:
+        yield
+    except OSError as err:
+        out = getattr(args, "out", None)
+        if out is None or err.filename is None or not Path(out).absolute().is_relative_to(Path(err.filename).absolute()):
+            raise
+        raise CliError(f"activecatch {args.command}: --out {str(args.out)!r} cannot be made: "
+                       f"{err.strerror or err}") from None
+
+
 def _main(argv: list[str] | None) -> int:
     """``main`` but for the one-line error: a user error raises ``CliError``."""
     args = build_parser().parse_args(argv)
+    with _out_errors(args):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     if args.command == "toss":
         from activecatch.experiments import toss
 

@@ -2,6 +2,7 @@
 
 import inspect
 import json
+import os
 import subprocess
 import sys
 
@@ -145,6 +146,36 @@ def test_out_that_is_a_file_is_refused(tmp_path):
     proc = run_cli("toss", "--out", str(f))
     assert proc.returncode == 2 and "not a folder" in proc.stderr
     assert f.read_text() == "keep me"  # nothing lost
+
+
+@pytest.mark.parametrize("below", ["x", "x/y"])
+def test_out_below_a_file_is_refused(tmp_path, below):
+    f = tmp_path / "not_a_dir"
+    f.write_text("keep me")
+    proc = run_cli("catch", "--seed", "1", "--out", str(f / below))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "is not a folder" in proc.stderr
+    assert f.read_text() == "keep me"
+
+
+def test_out_that_cannot_be_written_or_made_is_refused():
+    """/proc/1 refuses writes even to root; /proc itself lets root pass the access test,
+    but no folder can be made in it: both are one line before any work."""
+    if not os.path.isdir("/proc/1") or os.access("/proc/1", os.W_OK):
+        pytest.skip("needs /proc/1, a folder this process cannot write in")
+    for out in ("/proc/1", "/proc/1/activecatch-out", "/proc/activecatch-out"):
+        proc = run_cli("campaign", "--tosses", "1", "--out", out)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert "not writable" in proc.stderr or "cannot be made" in proc.stderr
+
+
+def test_out_that_can_be_made_is_taken_and_not_made_by_the_parser(tmp_path):
+    from activecatch.cli import build_parser
+
+    out = tmp_path / "new" / "deeper"
+    args = build_parser().parse_args(["toss", "--out", str(out)])
+    assert args.out == out and not (tmp_path / "new").exists()
 
 
 def test_toss_writes_summary_and_plot(tmp_path, capsys):
