@@ -37,6 +37,8 @@ def _seed(text: str) -> int:
 def _out_dir(text: str) -> Path:
     """The output folder, checked before any work: a folder this process may write in, or
     one it can make (its nearest existing ancestor is such a folder). Nothing is made here."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--out must name a folder, got an empty name")
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"--out {text!r} exists and is not a folder")

@@ -57,6 +57,8 @@ def run_cli(*args):
     ["experiment", "cable-stiffness", "--out", "/tmp/x", "--cable-hz", "20"],  # it sweeps them itself
     ["catch", "--arm-hz", "4000", "--out", "/tmp/x"],
     ["experiment", "toss-speed", "--out", "/tmp/x", "--arm-hz", "400"],
+    ["campaign", "--tosses", "1", "--out", ""],  # not the working folder
+    ["toss", "--out", " "],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
