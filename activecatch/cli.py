@@ -205,9 +205,9 @@ def _out_errors(args: argparse.Namespace):
         yield
     except OSError as err:
         out = getattr(args, "out", None)
-        if out is None or err.filename is None or not Path(out).absolute().is_relative_to(Path(err.filename).absolute()):
+        if out is None or err.filename is None or not out.absolute().is_relative_to(Path(err.filename).absolute()):
             raise
-        raise CliError(f"activecatch {args.command}: --out {str(args.out)!r} cannot be made: "
+        raise CliError(f"activecatch {args.command}: --out {str(out)!r} cannot be made: "
                        f"{err.strerror or err}") from None
 
 

@@ -53,6 +53,8 @@ BLOCKS = {
     "200 Hz arm block": (Catcher, "arm_update"),
     "60 Hz fast camera path": (TwinVisionLink, "capture"),
 }
+#: the stack's blocks: all of BLOCKS but the physics
+STACK = tuple(label for label in BLOCKS if label != PHYSICS)
 
 #: the same blocks by file:function, for the cProfile breakdown
 PARTS = {
@@ -146,13 +148,12 @@ class Throughput:
     phase_wall: list[float]  # wall s per phase
 
     def stack_calls_per_sim_second(self) -> float:
-        """Calls of the stack's blocks (all of BLOCKS but the physics) per simulated second."""
-        return sum(self.block_calls[label] for label in BLOCKS if label != PHYSICS) / self.sim_seconds
+        """Calls of the stack's blocks (STACK) per simulated second."""
+        return sum(self.block_calls[label] for label in STACK) / self.sim_seconds
 
     def stack_seconds_per_call(self) -> float:
         """Wall s per call of the stack's blocks, on average over them."""
-        stack = [label for label in BLOCKS if label != PHYSICS]
-        return sum(self.block_seconds[label] for label in stack) / sum(self.block_calls[label] for label in stack)
+        return sum(self.block_seconds[label] for label in STACK) / sum(self.block_calls[label] for label in STACK)
 
 
 def throughput(policy: str, tosses: int) -> Throughput:
@@ -203,7 +204,8 @@ def main(tosses: int = 5, with_cprofile: bool = False) -> None:
     bare = max(bare_physics() for _ in range(2))
     print(f"bare MuJoCo stepping of the lab scene: {bare:6.1f} x real time")
     loop_x = best_of(3, runtime_with_device_servos)
-    print(f"the campaign configuration's loop with no stack (device servos, 200 Hz arm hold): {loop_x:6.1f} x real time")
+    print(f"the campaign configuration's loop with no stack (device servos, 200 Hz arm hold): "
+          f"{loop_x:6.1f} x real time")
     simulate_catch(toss_seed(0, 0), "thesis", record=False)  # imports, caches
     for policy in ("thesis", "improved", "snatch"):
         r = throughput(policy, tosses)
