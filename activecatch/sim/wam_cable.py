@@ -48,7 +48,7 @@ Because no figure pins k, the twin's default arm stays rigid (``config.Config.wa
 ``simulate_catch(cable_hz=...)``, ``activecatch catch --cable-hz``, ``experiment arm-control
 --cable-hz`` and ``experiment cable-stiffness`` (a sweep) measure: what a compliant transmission
 does to the catch, the tracking error the resolvers report, and the end point's true error
-(``experiments.arm_tracking``). Measured (README, "The arm's cables"): under the thesis's 200 Hz
+(``experiments.arm_tracking``). Measured (docs/results.md, "The arm's cables"): under the thesis's 200 Hz
 loop the adaptive law's estimates drift where the cables are soft (12-20 Hz) and its gains large,
 and at any gain where the transmissions' modes come near the loop's 100 Hz Nyquist frequency
 (60 Hz cables: free modes at 84-124 Hz); with the loop at 400 Hz neither happens.
