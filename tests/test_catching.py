@@ -126,6 +126,31 @@ def test_a_flat_toss_is_triggered_by_free_fall_and_fitted_from_the_window():
     assert offsets.log.t_trigger is None and offsets.mode == "lost by the eyes"
 
 
+@pytest.mark.parametrize("name", ["improved", "thesis"])
+def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
+    """Aimed 1.35-1.45 m from the base, beyond the ~1 m outer sphere (4.4.1): stepping back
+    from the ball's closest approach to the base, past the points under the floor margin (or
+    where the hand could not stop above the foam), leaves less than the catch's minimum lead, so
+    every plan is uncatchable (4.4.2); the arm, which had set off toward the toss (4.3), turns
+    back home and the hand never closes."""
+    from activecatch.planning.catch_point import Reason
+    from activecatch.sim.thrower import ThrowerParams
+
+    far = replace(ThrowerParams(), target_radius_range=(1.35, 1.45))
+    rec = simulate_catch(1, name, record=True, thrower=far)
+    log, s = rec.log, summarise(rec)
+    assert not rec.caught and s["failure_mode"] == "judged uncatchable"
+    assert s["uncatchable_reason"] == Reason.SOON
+    assert log.plans and not any(catchable for *_, catchable in log.plans)
+    assert [p for _, p in log.phase] == ["tracking", "home"] and log.t_close is None
+    t, hand, ball = (np.asarray(rec.truth[k]) for k in ("t", "hand", "ball"))
+    from_home = np.linalg.norm(hand - hand[0], axis=1)
+    assert from_home.max() > 0.2  # the initial motion went out toward the toss
+    velocity = (hand[-1] - hand[-3]) / (t[-1] - t[-3])
+    assert from_home[-1] < from_home.max() - 0.02 and velocity @ (hand[0] - hand[-1]) > 0.0  # on its way back
+    assert np.linalg.norm(hand - ball, axis=1).min() > 0.5
+
+
 def test_same_seed_same_catch():
     a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
     assert a == b

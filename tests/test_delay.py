@@ -1,11 +1,12 @@
 """The delay experiment (3.4.3): latency from the phase shift of a sinusoidal camera motion."""
 
+import json
 import math
 
 import numpy as np
 import pytest
 
-from activecatch.experiments.delay import fit_sinusoid, measure_latency
+from activecatch.experiments.delay import fit_sinusoid, measure_latency, run
 from activecatch.vision.board import BoardParams
 
 
@@ -27,3 +28,13 @@ def test_latency_is_recovered(extra):
     assert abs(r["latency_s"] - r["board_mean_latency_s"]) < 0.002
     # against the commanded angle the servo's lag adds a few ms
     assert r["latency_vs_command_s"] > r["latency_s"]
+
+
+def test_the_run_writes_the_latency_it_measured_and_its_plot(tmp_path):
+    summary = run(tmp_path, seed=3, frequencies=(2.0,), duration=1.6)
+    direct = measure_latency(seed=3, frequencies=(2.0,), duration=1.6)
+    assert summary["latency_s"] == direct["latency_s"]  # seeded: the run is the measurement
+    assert summary["error_s"] == pytest.approx(summary["latency_s"] - summary["board_mean_latency_s"])
+    assert abs(summary["latency_s"] - summary["thesis_latency_s"]) < 0.005
+    assert json.loads((tmp_path / "summary.json").read_text())["latency_s"] == summary["latency_s"]
+    assert (tmp_path / "delay.png").stat().st_size > 0

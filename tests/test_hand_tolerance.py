@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from activecatch.behaviours.catching import POLICIES
@@ -40,3 +42,23 @@ def test_the_physics_decides_a_perfectly_aimed_catch_and_a_4_cm_miss():
     assert ht.tolerance_worker(seed, "improved|base")["caught"]
     miss = ht.tolerance_worker(seed, "improved|" + ht.setting_name("y", 40))
     assert not miss["caught"] and miss["failure_mode"] in ("hit the hand", "passed through the fingers")
+
+
+def test_the_run_derives_each_tolerance_from_its_settings_rates(tmp_path, monkeypatch):
+    # two offsets a side instead of six, on one toss: the whole run, its files and its arithmetic
+    monkeypatch.setattr(ht, "POSITION_OFFSETS_MM", (-40, 5))
+    monkeypatch.setattr(ht, "TIME_OFFSETS_MS", (-5, 5))
+    summary = ht.run(tmp_path, seed=0, tosses=1, workers=1, progress=False)
+    assert summary["base_success_rate"] == 1.0  # the toss of the physics test above, aimed true
+    rates = summary["success_rate"]
+    assert set(rates) == {"base", "x-40", "x+5", "y-40", "y+5", "z-40", "z+5", "dt-5", "dt+5"}
+    for name, rate in rates.items():
+        lines = [json.loads(line) for line in (tmp_path / "results" / f"{name}.jsonl").read_text().splitlines()]
+        assert [line["setting"] for line in lines] == [name]
+        assert rate == sum(bool(line["caught"]) for line in lines) / len(lines)
+    for a in ht.AXES:
+        assert summary["position_tolerance_mm"][a] == ht.tolerance_from_rates(
+            {v: rates[ht.setting_name(a, v)] for v in (-40, 5)}, 1.0)
+    assert rates["y-40"] == 0.0 and summary["position_tolerance_mm"]["y"] == 0  # 4 cm off across the fingers
+    assert summary["timing_tolerance_ms"] == ht.tolerance_from_rates({-5: rates["dt-5"], 5: rates["dt+5"]}, 1.0)
+    assert (tmp_path / "hand_tolerance.png").stat().st_size > 0

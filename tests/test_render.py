@@ -7,7 +7,7 @@ import pytest
 from activecatch.config import DEFAULT
 from activecatch.geometry.gimbal import project
 from activecatch.geometry.stereo import aim
-from activecatch.sim.render import FegCameras
+from activecatch.sim.render import FegCameras, VideoRecorder
 from activecatch.sim.twin import Twin
 
 
@@ -68,3 +68,23 @@ def test_eye_looking_away_sees_no_ball(twin_and_cameras):
     mujoco.mj_forward(twin.model, twin.data)
     for frame in cams.capture(twin.data):
         assert orange(frame.image).sum() == 0
+
+
+def test_video_has_the_overview_above_both_eyes_frame_by_frame(twin_and_cameras, tmp_path):
+    import imageio.v2 as imageio
+
+    twin, cams = twin_and_cameras
+    path = tmp_path / "v.mp4"
+    rec = VideoRecorder(twin.model, path, twin.ix.overview_camera, fps=10.0, width=320, height=240)
+    red, blue = np.zeros((240, 256, 3), np.uint8), np.zeros((240, 256, 3), np.uint8)
+    red[..., 0], blue[..., 2] = 255, 255
+    rec.set_eye_images([red, blue])
+    for _ in range(3):
+        rec.write(twin.data)
+    rec.close()
+    frames = imageio.mimread(path)
+    assert rec.frames_written == len(frames) == 3
+    frame = frames[-1]
+    assert frame.shape == (240 + 480, 320, 3)  # each eye 480 rows tall and half the width
+    left, right = frame[600, 40].astype(int), frame[600, 280].astype(int)  # below the labels
+    assert left[0] > 200 and left[2] < 60 and right[2] > 200 and right[0] < 60  # FEG 1 left, FEG 2 right

@@ -1,10 +1,12 @@
 """Tracking limit (3.4.3): a slow pass is kept in view, a very fast one is lost."""
 
+import json
+
 import numpy as np
 import pytest
 
 from activecatch.behaviours.eyes import THESIS_EYES
-from activecatch.experiments.tracking_limit import IMPROVED_FAST_EYES, StraightPass, max_kept_speed, run_pass
+from activecatch.experiments.tracking_limit import IMPROVED_FAST_EYES, StraightPass, max_kept_speed, run, run_pass
 
 
 def test_path_speeds_up_smoothly():
@@ -31,3 +33,14 @@ def test_max_kept_speed():
            {"speed_mps": 3.0, "kept_in_view": False}, {"speed_mps": 4.0, "kept_in_view": True}]
     assert max_kept_speed(res) == 2.0
     assert max_kept_speed(res[2:3]) is None
+
+
+def test_the_run_reports_each_trackers_fastest_kept_pass_and_draws_it(tmp_path):
+    summary = run(tmp_path, speeds=(2.0, 12.0, 14.0), presets={"thesis": THESIS_EYES})
+    tracker = summary["trackers"]["thesis"]
+    # the sweep stops after two lost passes in a row, and reports the speed below the first
+    assert [p["speed_mps"] for p in tracker["passes"]] == [2.0, 12.0, 14.0]
+    assert [p["kept_in_view"] for p in tracker["passes"]] == [True, False, False]
+    assert tracker["max_speed_mps"] == 2.0 and tracker["tracker"] == THESIS_EYES.tracker
+    assert json.loads((tmp_path / "summary.json").read_text())["trackers"]["thesis"]["max_speed_mps"] == 2.0
+    assert (tmp_path / "tracking_limit.png").stat().st_size > 0
