@@ -151,6 +151,31 @@ def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
     assert np.linalg.norm(hand - ball, axis=1).min() > 0.5
 
 
+def test_snatching_waits_at_the_catch_point_where_catching_moves_with_the_ball():
+    """Snatching (4.5.1): the second-order filter takes the hand to the catch point, where it waits;
+    catching (4.5.2): the cubic path arrives moving along with the ball. Same toss, same catch time."""
+
+    def hand_at_catch(name):
+        rec = simulate_catch(4, name, record=True)
+        t, hand, ball = (np.asarray(rec.truth[k]) for k in ("t", "hand", "ball"))
+        i = int(np.argmin(np.abs(t - rec.log.t_catch)))
+        speed = np.linalg.norm(hand[i + 1] - hand[i - 1]) / (t[i + 1] - t[i - 1])
+        return rec, float(np.linalg.norm(hand[i] - ball[i])), float(speed)
+
+    snatch, snatch_gap, snatch_speed = hand_at_catch("snatch")
+    catch, _, catch_speed = hand_at_catch("thesis")
+    assert [p for _, p in snatch.log.phase][:3] == ["tracking", "catching", "closing"]
+    assert snatch.log.paths == []  # no cubic: the filter drives the hand
+    assert snatch.log.t_catch == pytest.approx(catch.log.t_catch, abs=0.01)
+    assert snatch_gap < 0.1  # the hand went to the ball's catch point
+    assert snatch_speed < 1.0 and catch_speed > 2.0  # m/s; this ball arrives at ~4.6 m/s
+    # where the filter has not brought the hand to the point by the catch time, the miss says so
+    late = simulate_catch(1, "snatch", record=False)
+    t_arm = np.array([a[0] for a in late.log.arm])
+    p_actual = late.log.arm[int(np.argmin(np.abs(t_arm - late.log.t_catch)))][2]
+    assert late.mode == "out of reach" and np.linalg.norm(p_actual - late.log.p_catch) > 0.05
+
+
 def test_same_seed_same_catch():
     a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
     assert a == b
