@@ -197,6 +197,23 @@ def test_frozen_point_is_judged_against_the_frozen_workspace():
     assert not planner.plan(toss([1.3, 0.0], [-2.0, 0.0], z_at=-0.1, t_at=0.75), T0 + 0.4, T0).catchable
 
 
+def test_a_frozen_point_that_falls_under_the_floor_margin_or_a_broken_fit_is_uncatchable():
+    planner = CatchPointPlanner(GEOM)
+    path = toss([1.5, 0.5], [-2.0, 0.0], z_at=0.2, t_at=0.75)
+    planner.freeze(planner.plan(path, T0, T0).t_catch)
+    sunk = toss([1.5, 0.5], [-2.0, 0.0], z_at=-0.55, t_at=0.75)  # the new fit: 0.75 m lower
+    plan = planner.plan(sunk, T0 + 0.5, T0)
+    assert not plan.catchable and plan.reason == Reason.FROZEN + Reason.LOW
+
+    class Broken:  # a fit gone non-finite (e.g. a singular update upstream)
+        def predict(self, t):
+            return np.full(3, np.nan), np.zeros(3)
+
+    assert planner.plan(Broken(), T0 + 0.5, T0).reason == Reason.BAD_PATH
+    planner.unfreeze()
+    assert planner.plan(Broken(), T0, T0).reason == Reason.BAD_PATH
+
+
 def test_deceleration_constraint_catches_fast_balls_higher():
     # At the closest approach the ball falls at ~4.9 m/s: after 0.05 s of
     # matching, braking at 15 m/s^2 would need ~0.9 m, more than the room above
