@@ -151,6 +151,16 @@ def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
     assert np.linalg.norm(hand - ball, axis=1).min() > 0.5
 
 
+def test_a_thrower_the_eyes_cannot_aim_at_is_refused_with_the_reason():
+    """The eyes start on the ball in the thrower's hand; a thrower standing 80 deg round from the
+    eyes' axis needs a pan beyond the FEG's +/-45 deg (2.1.2)."""
+    from activecatch.sim.thrower import ThrowerParams
+
+    aside = replace(ThrowerParams(), azimuth_range_deg=(80.0, 80.0))
+    with pytest.raises(ValueError, match=r"cannot aim at the ball in the thrower's hand \(theta2 \(pan\)"):
+        simulate_catch(1, "improved", record=False, thrower=aside)
+
+
 def test_snatching_waits_at_the_catch_point_where_catching_moves_with_the_ball():
     """Snatching (4.5.1): the second-order filter takes the hand to the catch point, where it waits;
     catching (4.5.2): the cubic path arrives moving along with the ball. Same toss, same catch time."""

@@ -345,8 +345,12 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                                       method=pol.calibration)
 
     # the eyes start on the ball in the thrower's hand (the game's search finds it there, 4.8)
-    q_true = stereo.aim_general(twin.world_to_feg(twin.ball_position()), twin.config.room.half_baseline,
-                                errors.mount_offsets_pair()).q
+    start = stereo.aim_general(twin.world_to_feg(twin.ball_position()), twin.config.room.half_baseline,
+                               errors.mount_offsets_pair())
+    if not start.valid:
+        raise ValueError(f"toss {seed}: the eyes cannot aim at the ball in the thrower's hand "
+                         f"({start.reason}); the thrower stands outside what the FEGs can see")
+    q_true = start.q
     for i, g in enumerate(gimbals):
         g.set_q(q_true[2 * i : 2 * i + 2])
     link = TwinVisionLink(twin, "fast", colour_table=policy_colour_table(twin, pol),
