@@ -36,9 +36,9 @@ def test_max_kept_speed():
 
 
 def test_the_run_reports_each_trackers_fastest_kept_pass_and_draws_it(tmp_path):
-    summary = run(tmp_path, speeds=(2.0, 12.0, 14.0), presets={"thesis": THESIS_EYES})
+    summary = run(tmp_path, speeds=(2.0, 12.0, 14.0, 16.0), presets={"thesis": THESIS_EYES})
     tracker = summary["trackers"]["thesis"]
-    # the sweep stops after two lost passes in a row, and reports the speed below the first
+    # the sweep stops after two lost passes in a row (16 m/s is never run), and reports the speed below the first
     assert [p["speed_mps"] for p in tracker["passes"]] == [2.0, 12.0, 14.0]
     assert [p["kept_in_view"] for p in tracker["passes"]] == [True, False, False]
     assert tracker["max_speed_mps"] == 2.0 and tracker["tracker"] == THESIS_EYES.tracker
