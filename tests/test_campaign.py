@@ -58,10 +58,18 @@ def test_bad_arguments(tmp_path):
 def test_toss_seeds_are_the_toss_seed_of_each_index():
     from activecatch.experiments.campaign import toss_seeds
 
-    assert toss_seeds(7, 3) == [toss_seed(7, i) for i in range(3)]
+    seeds = toss_seeds(7, 3)
+    assert list(seeds) == [toss_seed(7, i) for i in range(3)] and len(seeds) == 3
+    assert seeds[-1] == seeds[2] and seeds[1:] == [seeds[1], seeds[2]]
+    with pytest.raises(IndexError):
+        seeds[3]
     for tosses in (0, -2):
         with pytest.raises(ValueError, match="tosses"):
             toss_seeds(7, tosses)
+    with pytest.raises(ValueError, match="seed"):
+        toss_seeds(-1, 3)
+    many = toss_seeds(7, 10**11)  # drawn when asked for: a long run starts at once
+    assert len(many) == 10**11 and many[10**11 - 1] == toss_seed(7, 10**11 - 1)
 
 
 @pytest.fixture(scope="module")
@@ -162,6 +170,32 @@ def test_a_raising_toss_is_recorded_not_fatal(tmp_path, monkeypatch):
     s = campaign.summarise_results(res)
     assert s["errors"] == 1 and s["misses_by_mode"]["hit the hand"] == 1 and s["caught"] == 2
     assert len((tmp_path / "r.jsonl").read_text().splitlines()) == 4
+
+
+def test_jobs_in_flight_are_bounded_and_each_is_yielded_once():
+    started, in_flight, most = [], set(), [0]
+
+    def start(job):
+        started.append(job)
+        in_flight.add(job)
+        most[0] = max(most[0], len(in_flight))
+        return job
+
+    def wait_any(pending):  # finishes the oldest two at a time, as a pool might
+        done = pending[:2]
+        in_flight.difference_update(done)
+        return done, pending[2:]
+
+    def jobs():  # a generator: nothing is drawn ahead of the limit
+        for i in range(50):
+            assert len(started) <= len(out) + 3
+            yield i
+
+    out = []
+    for res in campaign._as_finished(start, wait_any, lambda job: -job, jobs(), 3):
+        out.append(res)
+    assert sorted(out) == sorted(-i for i in range(50)) and most[0] == 3
+    assert list(campaign._as_finished(start, wait_any, lambda job: job, iter(()), 3)) == []
 
 
 def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):

@@ -20,7 +20,7 @@ def test_both_policies_meet_the_same_tosses_and_the_summary_counts_their_lines(t
     seeds = toss_seeds(0, 2)
     for pol in svc.POLICIES:
         lines = _lines(tmp_path / pol / "results.jsonl")
-        assert [line["seed"] for line in lines] == seeds
+        assert [line["seed"] for line in lines] == list(seeds)
         assert summary[f"{pol}_success_rate"] == pytest.approx(np.mean([bool(line["caught"]) for line in lines]))
         assert summary[f"{pol}_errors"] == 0
         # the timing table is the median over the lines that have a distance at that offset

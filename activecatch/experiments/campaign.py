@@ -33,7 +33,8 @@ import os
 import socket
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager, nullcontext
 from multiprocessing import get_context
 from pathlib import Path
@@ -62,12 +63,35 @@ def toss_seed(seed: int, index: int) -> int:
 TOSS_SEED_RULE = "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]"
 
 
-def toss_seeds(seed: int, tosses: int) -> list[int]:
-    """The toss seeds of a run of ``tosses`` tosses with seed ``seed`` (``toss_seed`` of
-    each index); ``ValueError`` unless ``tosses`` is positive and ``seed`` non-negative."""
-    if int(tosses) <= 0:
-        raise ValueError(f"tosses must be positive, got {tosses}")
-    return [toss_seed(seed, i) for i in range(int(tosses))]
+class TossSeeds(Sequence):
+    """The toss seeds of a run of ``tosses`` tosses with seed ``seed``: ``toss_seed`` of
+    each index, drawn when asked for, so that a run of any length starts at once."""
+
+    def __init__(self, seed: int, tosses: int):
+        if int(tosses) <= 0:
+            raise ValueError(f"tosses must be positive, got {tosses}")
+        toss_seed(seed, 0)  # checks the seed
+        self.seed, self.tosses = int(seed), int(tosses)
+
+    def __len__(self) -> int:
+        return self.tosses
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(self.tosses))]
+        i = int(i) + self.tosses if int(i) < 0 else int(i)
+        if not 0 <= i < self.tosses:
+            raise IndexError(f"toss index {i} out of range for {self.tosses} tosses")
+        return toss_seed(self.seed, i)
+
+    def __repr__(self) -> str:
+        return f"TossSeeds(seed={self.seed}, tosses={self.tosses})"
+
+
+def toss_seeds(seed: int, tosses: int) -> TossSeeds:
+    """The toss seeds of a run of ``tosses`` tosses with seed ``seed`` (``TossSeeds``);
+    ``ValueError`` unless ``tosses`` is positive and ``seed`` non-negative."""
+    return TossSeeds(seed, tosses)
 
 
 def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
@@ -210,19 +234,32 @@ def _ray_session(workers: int, address: str | None):
             ray.shutdown()
 
 
-def _ray_results(ray, fn: Callable[[int, str], dict], seeds: list[int], policy: str, workers: int):
+def _as_finished(start, wait_any, result, jobs: Iterable, limit: int):
+    """``result`` of ``start(job)`` for every job, at most ``limit`` started and unfinished
+    at a time, yielded as they finish. ``wait_any(pending)`` blocks until one is done and
+    returns ``(done, still_pending)``. A long campaign so never queues all its
+    tosses up front."""
+    jobs = iter(jobs)
+    pending: list = []
+    while True:
+        for job in jobs:
+            pending.append(start(job))
+            if len(pending) >= limit:
+                break
+        if not pending:
+            return
+        finished, pending = wait_any(pending)
+        pending = list(pending)
+        for handle in finished:
+            yield result(handle)
+
+
+def _ray_results(ray, fn: Callable[[int, str], dict], seeds: Sequence[int], policy: str, workers: int):
     """``_run_one`` of every seed as Ray tasks of one CPU each, at most ``workers`` in flight,
     yielded as they finish."""
     task = ray.remote(num_cpus=1)(_ray_task)
-    queue = list(enumerate(seeds))[::-1]  # popped from the end: index order
-    pending: list = []
-    while queue or pending:
-        while queue and len(pending) < workers:
-            i, s = queue.pop()
-            pending.append(task.remote(fn, i, s, policy))
-        ready, pending = ray.wait(pending, num_returns=1)
-        for ref in ready:
-            yield ray.get(ref)
+    return _as_finished(lambda job: task.remote(fn, *job, policy), lambda refs: ray.wait(refs, num_returns=1),
+                        ray.get, enumerate(seeds), workers)
 
 
 def backend_session(backend: str, workers: int, ray_address: str | None = None):
@@ -240,7 +277,7 @@ def backend_session(backend: str, workers: int, ray_address: str | None = None):
     return _ray_session(workers, ray_address) if backend == "ray" else nullcontext()
 
 
-def run_tosses(seeds: list[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
+def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
                progress: bool = True, desc: str | None = None, backend: str = "processes",
                ray_address: str | None = None) -> list[dict]:
     """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
@@ -260,15 +297,18 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
 
     bar = tqdm(total=len(seeds), desc=desc or policy, unit="toss", file=sys.stderr, disable=not progress)
     done: dict[int, dict] = {}
+    caught = 0
     try:
         with results_path.open("w") as fh:
             def keep(res: dict) -> None:
+                nonlocal caught
                 done[res["index"]] = res
                 fh.write(json.dumps(res) + "\n")
                 fh.flush()
                 os.fsync(fh.fileno())
+                caught += bool(res.get("caught"))
                 bar.update(1)
-                bar.set_postfix(caught=sum(bool(r.get("caught")) for r in done.values()))
+                bar.set_postfix(caught=caught)
 
             if ray is not None:
                 for res in _ray_results(ray, fn, seeds, policy, workers):
@@ -280,11 +320,12 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
                 ctx = get_context("spawn")
                 with ProcessPoolExecutor(max_workers=min(workers, len(seeds)), mp_context=ctx,
                                          initializer=init_worker) as pool:
-                    pending = {pool.submit(_run_one, fn, i, s, policy) for i, s in enumerate(seeds)}
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for fut in finished:
-                            keep(fut.result())  # a dead worker (BrokenProcessPool) raises here, lines kept
+                    # two a worker in flight: no worker waits for its next toss
+                    finished = _as_finished(lambda job: pool.submit(_run_one, fn, *job, policy),
+                                            lambda futs: wait(futs, return_when=FIRST_COMPLETED),
+                                            Future.result, enumerate(seeds), 2 * workers)
+                    for res in finished:  # a dead worker (BrokenProcessPool) raises here, lines kept
+                        keep(res)
     finally:
         bar.close()
     ordered = [done[i] for i in range(len(seeds))]
