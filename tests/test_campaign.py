@@ -93,6 +93,19 @@ def test_results_do_not_depend_on_workers(two_campaigns):
     assert s1["workers"] == 1 and s2["workers"] == 2
 
 
+def test_the_summaries_read_their_lines_once(two_campaigns):
+    from activecatch.experiments.arm_tracking import tracking_block
+    from activecatch.experiments.repeatability import keep_fields
+
+    (out, s), _ = two_campaigns
+    rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+    # a single-pass iterator gives what the list gives, and what the campaign's summary holds
+    assert repeatability(iter(rows)) == repeatability(rows) == s["repeatability"]
+    assert difficulty(iter(rows)) == difficulty(rows) == s["difficulty"]
+    assert tracking_block(iter(rows)) == tracking_block(rows) == s["arm_tracking"]
+    assert keep_fields([{"a": 1, "b": 2}, {"b": 3}], ("b", "c")) == [{"b": 2}, {"b": 3}]
+
+
 def test_no_toss_raised(two_campaigns):
     (out, s), _ = two_campaigns
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
@@ -196,6 +209,39 @@ def test_jobs_in_flight_are_bounded_and_each_is_yielded_once():
         out.append(res)
     assert sorted(out) == sorted(-i for i in range(50)) and most[0] == 3
     assert list(campaign._as_finished(start, wait_any, lambda job: job, iter(()), 3)) == []
+
+
+def test_the_returned_lines_are_the_files_lines_in_index_order(tmp_path):
+    arrived = []
+
+    def work(seed, policy):
+        arrived.append(seed)
+        return {"seed": seed, "policy": policy, "caught": seed % 3 == 0, "failure_mode": None, "sim_seconds": 0.5,
+                "note": "é" * (seed % 4)}  # lines of different lengths, one not ASCII
+
+    class LastFirst:  # a stand-in for Ray whose tasks finish newest first: lines arrive out of order
+        @staticmethod
+        def remote(num_cpus):
+            return lambda task: type("Task", (), {"remote": staticmethod(lambda *a: (lambda: task(*a)))})
+
+        @staticmethod
+        def wait(refs, num_returns):
+            return refs[-1:], refs[:-1]
+
+        @staticmethod
+        def get(ref):
+            return ref()
+
+    path = tmp_path / "r.jsonl"
+    res = campaign._run_and_write([5, 4, 3, 2, 1, 0], "thesis", 2, path, work, False, None, LastFirst)
+    from_file = [json.loads(line) for line in path.read_text().splitlines()]
+    assert [r["index"] for r in from_file] == list(range(6)) and [r["seed"] for r in from_file] == [5, 4, 3, 2, 1, 0]
+    assert res == from_file and list(res) == from_file and len(res) == 6
+    assert res[-1] == from_file[5] and res[2:4] == from_file[2:4] and res[2]["note"] == "ééé"
+    assert arrived == [4, 3, 2, 1, 0, 5]  # the seeds in the order their lines were written
+    with pytest.raises(IndexError):
+        res[6]
+    assert campaign.summarise_results(res) == campaign.summarise_results(from_file)
 
 
 def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):

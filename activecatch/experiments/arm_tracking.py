@@ -99,19 +99,24 @@ def tracking_block(lines) -> dict:
     fraction of tosses whose worst error stayed within the thesis's 1 cm; the worst
     error also for the caught and the missed tosses apart. Lines without the field
     (written before it existed, or raised) are left out."""
-    rows = [r for r in lines if (r.get("arm_tracking_error") or {}).get("max_m") is not None]
-    worst = [r["arm_tracking_error"]["max_m"] for r in rows]
-    true_rows = [r for r in lines if (r.get("arm_tracking_error_true") or {}).get("max_m") is not None]
-    true_worst = [r["arm_tracking_error_true"]["max_m"] for r in true_rows]
+    worst, rms, worst_caught, worst_missed, true_worst = [], [], [], [], []
+    for r in lines:  # one pass, keeping only the figures: the lines may be read from disk
+        err = r.get("arm_tracking_error") or {}
+        if err.get("max_m") is not None:
+            worst.append(err["max_m"])
+            rms.append(err["rms_m"])
+            (worst_caught if r["caught"] else worst_missed).append(err["max_m"])
+        if (r.get("arm_tracking_error_true") or {}).get("max_m") is not None:
+            true_worst.append(r["arm_tracking_error_true"]["max_m"])
     return {
         "window_s": VITAL_WINDOW,
-        "tosses": len(rows),
+        "tosses": len(worst),
         "max": _spread(worst),
-        "rms": _spread([r["arm_tracking_error"]["rms_m"] for r in rows]),
-        "within_1cm": float(np.mean([w <= THESIS_ERROR for w in worst])) if rows else None,
-        "max_caught": _spread([r["arm_tracking_error"]["max_m"] for r in rows if r["caught"]]),
-        "max_missed": _spread([r["arm_tracking_error"]["max_m"] for r in rows if not r["caught"]]),
+        "rms": _spread(rms),
+        "within_1cm": float(np.mean([w <= THESIS_ERROR for w in worst])) if worst else None,
+        "max_caught": _spread(worst_caught),
+        "max_missed": _spread(worst_missed),
         # the same worst error against the end point's true position (lines that have it)
         "true_max": _spread(true_worst),
-        "true_within_1cm": float(np.mean([w <= THESIS_ERROR for w in true_worst])) if true_rows else None,
+        "true_within_1cm": float(np.mean([w <= THESIS_ERROR for w in true_worst])) if true_worst else None,
     }

@@ -279,12 +279,13 @@ def backend_session(backend: str, workers: int, ray_address: str | None = None):
 
 def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
                progress: bool = True, desc: str | None = None, backend: str = "processes",
-               ray_address: str | None = None) -> list[dict]:
+               ray_address: str | None = None) -> ResultLines:
     """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
     context; one worker runs in this process), or with ``backend="ray"`` as Ray tasks,
     ``workers`` at a time (``_ray_results``, on the cluster at ``ray_address``). Each
     result line goes to ``results_path`` (JSON lines) as it arrives; at the end the file
-    is rewritten in index order. Returns the results in index order. ``fn`` must pickle
+    is rewritten in index order. Returns the results in index order, read from that
+    file as they are asked for (``ResultLines``). ``fn`` must pickle
     (a module-level function, or a ``functools.partial`` of one) for both backends."""
     results_path = Path(results_path)
     with backend_session(backend, workers, ray_address) as ray:  # joined before anything is written
@@ -292,18 +293,52 @@ def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path, fn
         return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray)
 
 
-def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, desc, ray) -> list[dict]:
+class ResultLines(Sequence):
+    """The result lines of a run in index order, each read from its ``results.jsonl``
+    when asked for: a run of millions of tosses holds one byte offset a toss, not its
+    lines. ``offsets`` are the n + 1 byte offsets of the lines' starts and the file's end."""
+
+    def __init__(self, path: Path, offsets: np.ndarray):
+        self.path, self.offsets = Path(path), np.asarray(offsets, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        i = int(i) + len(self) if int(i) < 0 else int(i)
+        if not 0 <= i < len(self):
+            raise IndexError(f"line {i} out of range for {len(self)} lines")
+        with self.path.open("rb") as fh:
+            fh.seek(self.offsets[i])
+            return json.loads(fh.read(self.offsets[i + 1] - self.offsets[i]))
+
+    def __iter__(self):
+        with self.path.open("rb") as fh:
+            for _ in range(len(self)):
+                yield json.loads(fh.readline())
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Sequence) and len(other) == len(self) and all(a == b for a, b in zip(self, other))
+
+    def __repr__(self) -> str:
+        return f"ResultLines({str(self.path)!r}, {len(self)} lines)"
+
+
+def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, desc, ray) -> ResultLines:
     from tqdm import tqdm
 
     bar = tqdm(total=len(seeds), desc=desc or policy, unit="toss", file=sys.stderr, disable=not progress)
-    done: dict[int, dict] = {}
+    where: dict[int, tuple[int, int]] = {}  # index -> (offset, length) of its line in arrival order
     caught = 0
     try:
-        with results_path.open("w") as fh:
+        with results_path.open("wb") as fh:
             def keep(res: dict) -> None:
                 nonlocal caught
-                done[res["index"]] = res
-                fh.write(json.dumps(res) + "\n")
+                line = (json.dumps(res) + "\n").encode()
+                where[res["index"]] = (fh.tell(), len(line))
+                fh.write(line)
                 fh.flush()
                 os.fsync(fh.fileno())
                 caught += bool(res.get("caught"))
@@ -328,11 +363,17 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
                         keep(res)
     finally:
         bar.close()
-    ordered = [done[i] for i in range(len(seeds))]
+    # the lines again in index order, copied byte for byte
+    offsets = np.zeros(len(seeds) + 1, dtype=np.int64)
     tmp = results_path.with_suffix(".jsonl.tmp")
-    tmp.write_text("".join(json.dumps(r) + "\n" for r in ordered))
+    with results_path.open("rb") as src, tmp.open("wb") as dst:
+        for i in range(len(seeds)):
+            start, length = where[i]
+            src.seek(start)
+            dst.write(src.read(length))
+            offsets[i + 1] = offsets[i] + length
     os.replace(tmp, results_path)
-    return ordered
+    return ResultLines(results_path, offsets)
 
 
 # ---------------------------------------------------------------- summary

@@ -24,7 +24,7 @@ import math
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from activecatch.experiments.repeatability import is_attempt
+from activecatch.experiments.repeatability import ATTEMPT_FIELDS, is_attempt, keep_fields
 
 #: release-speed bin edges (m/s): the thrower's tosses span ~2.2-4.8 m/s (sim.thrower)
 SPEED_EDGES = (0.0, 3.0, 3.5, 4.0, 4.5, math.inf)
@@ -70,7 +70,7 @@ def rate_by_bins(lines: Iterable[dict], value: Callable[[dict], float | None], e
 def difficulty(results: Iterable[dict]) -> dict:
     """A campaign's success rate by release speed (every toss) and by catch distance
     (the attempts), as the thesis's "faster or farther from the base" (5.2)."""
-    lines = list(results)
+    lines = keep_fields(results, ("caught", "release_velocity_wam", *ATTEMPT_FIELDS))
     return {
         "by_release_speed_m_s": rate_by_bins(lines, release_speed, SPEED_EDGES),
         "by_catch_distance_m": rate_by_bins([r for r in lines if is_attempt(r)], catch_distance, DISTANCE_EDGES),

@@ -45,6 +45,17 @@ def is_attempt(line: dict) -> bool:
         and "error" not in line
 
 
+#: the fields of a result line that ``is_attempt`` reads
+ATTEMPT_FIELDS = ("catch_point_wam", "failure_mode", "error")
+
+
+def keep_fields(lines: Iterable[dict], fields: Iterable[str]) -> list[dict]:
+    """Each line with only ``fields`` (those it has): the few a summary reads, so that the
+    summary of a long campaign does not hold all its lines at once (``campaign.ResultLines``)."""
+    fields = tuple(fields)
+    return [{k: line[k] for k in fields if k in line} for line in lines]
+
+
 def in_cube(points_wam: np.ndarray, centre_wam: Sequence[float], side: float = CUBE_SIDE) -> np.ndarray:
     """Which of the (n, 3) points (m, WAM frame) lie in the axis-aligned cube of edge ``side`` at ``centre_wam``."""
     if not side > 0.0:
@@ -65,7 +76,8 @@ def repeatability(results: Iterable[dict], side: float = CUBE_SIDE,
     """
     from activecatch.experiments.campaign import count_misses, longest_run, wilson_interval
 
-    lines = sorted(results, key=lambda r: r.get("index", 0))  # campaign order, for the run of catches
+    lines = keep_fields(results, ("index", "caught", "first_hand_contact", *ATTEMPT_FIELDS))
+    lines.sort(key=lambda r: r.get("index", 0))  # campaign order, for the run of catches
     attempts = [r for r in lines if is_attempt(r)]
     out = {"tosses": len(lines), "attempts": len(attempts), "cube_side_m": float(side)}
     if not attempts:
