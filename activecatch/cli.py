@@ -154,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=_positive_int, default=1,
                       help="worker processes, or tosses in flight on Ray (positive integer)")
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
+    camp.add_argument("--resume", action="store_true",
+                      help="go on from the lines a stopped run of the same campaign (--seed, --policy) left in "
+                           "--out's results.jsonl: run only the tosses it lacks")
     _add_backend_options(camp, "the tosses")
 
     game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
@@ -233,11 +236,15 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "game":
         return _game(args)
     if args.command == "campaign":
-        from activecatch.experiments.campaign import run_campaign
+        from activecatch.experiments.campaign import ResumeError, run_campaign
 
         backend = _backend_options(args)
         with _backend_errors(args):
-            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out, **backend)
+            try:
+                summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
+                                       resume=args.resume, **backend)
+            except ResumeError as err:
+                raise CliError(f"activecatch campaign: --resume: {err}") from None
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "misses_by_contact",
             "longest_catch_run",
@@ -252,6 +259,8 @@ def _run(args: argparse.Namespace) -> int:
             print(f"arm tracking error in the last {arm['window_s']:g} s before the catch (5.1: within 1 cm): "
                   f"worst per toss, median {1000 * arm['max']['median_m']:.1f} mm, 90 % {1000 * arm['max']['p90_m']:.1f} mm; "
                   f"within 1 cm in {arm['within_1cm']:.0%} of {arm['tosses']} tosses")
+        if summary["resumed"]:
+            print(f"kept {summary['resumed']} tosses of the earlier run, ran {summary['tosses'] - summary['resumed']}")
         print(f"wrote {args.out}/results.jsonl, {args.out}/summary.json and {args.out}/difficulty.png")
         if summary["errors"]:
             print(f"activecatch campaign: {summary['errors']} of {summary['tosses']} tosses raised; "

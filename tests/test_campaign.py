@@ -258,6 +258,64 @@ def test_lines_are_on_disk_before_the_campaign_ends(tmp_path):
     assert [json.loads(x)["index"] for x in path.read_text().splitlines()] == [0, 1]
 
 
+def _fake_toss(seed, policy):
+    return {"seed": seed, "policy": policy, "caught": seed % 2 == 0, "failure_mode": None, "sim_seconds": 1.5}
+
+
+def test_a_stopped_run_resumes_where_it_stopped(tmp_path):
+    seeds = campaign.toss_seeds(9, 6)
+    whole = tmp_path / "whole.jsonl"
+    campaign.run_tosses(seeds, "thesis", 1, whole, fn=_fake_toss, progress=False)
+    path = tmp_path / "r.jsonl"
+
+    def stops_at_third(seed, policy):
+        if seed == seeds[3]:
+            raise KeyboardInterrupt
+        return _fake_toss(seed, policy)
+
+    with pytest.raises(KeyboardInterrupt):  # stopped at toss 3 of 4, with its lines 0-2 on disk
+        campaign.run_tosses(seeds[:4], "thesis", 1, path, fn=stops_at_third, progress=False)
+    with path.open("ab") as fh:
+        fh.write(b'{"index": 3, "toss_se')  # and a line cut short as the run stopped
+    ran = []
+
+    def counted(seed, policy):
+        ran.append(seed)
+        return _fake_toss(seed, policy)
+
+    res = campaign.run_tosses(seeds, "thesis", 1, path, fn=counted, progress=False, resume=True)
+    assert ran == list(seeds[3:])  # only the tosses the earlier run lacked, six asked for now
+    assert path.read_bytes() == whole.read_bytes() and res.resumed == 3 and res.resumed_sim_seconds == 4.5
+    again = campaign.run_tosses(seeds, "thesis", 1, path, fn=counted, progress=False, resume=True)
+    assert len(ran) == 3 and again.resumed == 6 and path.read_bytes() == whole.read_bytes()  # nothing left to run
+
+
+@pytest.mark.parametrize("seed, policy, tosses, says", [(10, "thesis", 6, "another run"),
+                                                        (9, "improved", 6, "another run"),
+                                                        (9, "thesis", 2, "beyond the 2 tosses")])
+def test_resuming_another_runs_file_is_refused_and_loses_nothing(tmp_path, seed, policy, tosses, says):
+    path = tmp_path / "r.jsonl"
+    campaign.run_tosses(campaign.toss_seeds(9, 3), "thesis", 1, path, fn=_fake_toss, progress=False)
+    before = path.read_bytes()
+    with pytest.raises(campaign.ResumeError, match=says):
+        campaign.run_tosses(campaign.toss_seeds(seed, tosses), policy, 1, path, fn=_fake_toss, progress=False,
+                            resume=True)
+    path.write_bytes(b"not json\n")
+    with pytest.raises(campaign.ResumeError, match="not a result line"):
+        campaign.run_tosses(campaign.toss_seeds(9, 3), "thesis", 1, path, fn=_fake_toss, progress=False, resume=True)
+    assert path.read_bytes() == b"not json\n" and before
+
+
+def test_a_campaign_resumed_with_more_tosses_is_the_longer_campaign(two_campaigns, tmp_path):
+    (out1, s1), _ = two_campaigns  # 4 tosses of campaign seed 5, thesis policy
+    run_campaign(2, 5, "thesis", 1, tmp_path, progress=False)
+    s = run_campaign(4, 5, "thesis", 2, tmp_path, progress=False, resume=True)
+    assert (tmp_path / "results.jsonl").read_text() == (out1 / "results.jsonl").read_text()
+    assert s["resumed"] == 2 and s1["resumed"] == 0
+    for key in ("tosses", "caught", "success_rate", "ci95", "misses_by_mode", "sim_seconds", "repeatability"):
+        assert s[key] == s1[key], key
+
+
 def test_the_ray_backend_gives_the_processes_lines(two_campaigns, local_ray, tmp_path):
     (out1, s1), _ = two_campaigns
     s = run_campaign(4, 5, "thesis", 2, tmp_path, progress=False, backend="ray")

@@ -268,6 +268,20 @@ def test_campaign_writes_results_and_summary(tmp_path, capsys):
     assert "arm tracking error in the last 0.2 s" in out
 
 
+def test_campaign_resume(tmp_path, capsys):
+    args = ["campaign", "--tosses", "1", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]
+    assert main(args) == 0
+    lines = (tmp_path / "results.jsonl").read_bytes()
+    capsys.readouterr()
+    assert main(args + ["--resume"]) == 0  # nothing left to run: the same line, kept
+    assert (tmp_path / "results.jsonl").read_bytes() == lines
+    assert "kept 1 tosses of the earlier run, ran 0" in capsys.readouterr().out
+    assert main(["campaign", "--tosses", "1", "--seed", "6", "--out", str(tmp_path), "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("activecatch campaign: --resume:") and "another run" in err and "\n" not in err
+    assert (tmp_path / "results.jsonl").read_bytes() == lines  # refused before anything was written
+
+
 def test_the_toss_experiments_named_in_the_help_are_those_that_take_tosses():
     from activecatch.cli import TOSS_EXPERIMENTS
     from activecatch.experiments import EXPERIMENTS, load

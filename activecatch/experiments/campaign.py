@@ -21,8 +21,13 @@ hand-tolerance, snatch-vs-catch) holds one ``backend_session`` around them all.
 
 Files: ``results.jsonl`` gets one line per toss as soon as it finishes (a
 crash loses nothing) and is rewritten in index order at the end;
-``summary.json`` is written at the end. Wall-clock time is measured only to
-report the simulation's speed (``sim_per_wall``); no result depends on it.
+``summary.json`` is written at the end. A stopped campaign goes on with
+``resume``: the tosses whose lines are in the file are kept, the rest run, and
+the file ends the same as a run that never stopped. The driver keeps the lines
+on disk (``ResultLines``), so a campaign of millions of tosses needs little
+memory on the machine that runs it. Wall-clock time is measured only to report
+the simulation's speed (``sim_per_wall``, of the tosses run this time); no
+result depends on it.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager, nullcontext
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable, Iterable
@@ -254,12 +260,12 @@ def _as_finished(start, wait_any, result, jobs: Iterable, limit: int):
             yield result(handle)
 
 
-def _ray_results(ray, fn: Callable[[int, str], dict], seeds: Sequence[int], policy: str, workers: int):
-    """``_run_one`` of every seed as Ray tasks of one CPU each, at most ``workers`` in flight,
-    yielded as they finish."""
+def _ray_results(ray, fn: Callable[[int, str], dict], jobs: Iterable[tuple[int, int]], policy: str, workers: int):
+    """``_run_one`` of every (index, seed) of ``jobs`` as Ray tasks of one CPU each, at most
+    ``workers`` in flight, yielded as they finish."""
     task = ray.remote(num_cpus=1)(_ray_task)
     return _as_finished(lambda job: task.remote(fn, *job, policy), lambda refs: ray.wait(refs, num_returns=1),
-                        ray.get, enumerate(seeds), workers)
+                        ray.get, jobs, workers)
 
 
 def backend_session(backend: str, workers: int, ray_address: str | None = None):
@@ -279,18 +285,71 @@ def backend_session(backend: str, workers: int, ray_address: str | None = None):
 
 def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
                progress: bool = True, desc: str | None = None, backend: str = "processes",
-               ray_address: str | None = None) -> ResultLines:
+               ray_address: str | None = None, resume: bool = False) -> ResultLines:
     """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
     context; one worker runs in this process), or with ``backend="ray"`` as Ray tasks,
     ``workers`` at a time (``_ray_results``, on the cluster at ``ray_address``). Each
     result line goes to ``results_path`` (JSON lines) as it arrives; at the end the file
     is rewritten in index order. Returns the results in index order, read from that
     file as they are asked for (``ResultLines``). ``fn`` must pickle
-    (a module-level function, or a ``functools.partial`` of one) for both backends."""
+    (a module-level function, or a ``functools.partial`` of one) for both backends.
+
+    ``resume``: keep the lines that an earlier run of the same seeds and policy left in
+    ``results_path`` (it stopped, or had fewer tosses) and run only the tosses it lacks
+    (``_earlier_lines``; its lines must state ``policy`` as ``fn``'s lines do, like
+    ``catch_worker``'s). A file of another run is a ``ResumeError``, before anything is
+    written."""
     results_path = Path(results_path)
     with backend_session(backend, workers, ray_address) as ray:  # joined before anything is written
+        earlier = _earlier_lines(results_path, seeds, policy) if resume else None
         results_path.parent.mkdir(parents=True, exist_ok=True)
-        return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray)
+        return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray, earlier)
+
+
+class ResumeError(ValueError):
+    """A results file that a resumed run cannot go on from (the lines of another run)."""
+
+
+@dataclass
+class EarlierLines:
+    """What a resumed run keeps of its results file (``_earlier_lines``)."""
+
+    where: dict[int, tuple[int, int]]  # toss index -> (offset, length) of its line
+    end: int  # byte offset after the last whole line
+    caught: int
+    sim_seconds: float
+
+
+def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLines:
+    """The whole lines of an earlier run of ``seeds`` and ``policy`` in ``path`` (none if
+    there is no file). A last line without its newline (the run stopped while writing it)
+    is left out, to be run again; a line of another run (another toss seed at its index,
+    an index beyond ``seeds``, another policy) or one that is not a result line is a
+    ``ResumeError``."""
+    kept = EarlierLines({}, 0, 0, 0.0)
+    if not path.exists():
+        return kept
+    with path.open("rb") as fh:
+        for number, raw in enumerate(fh, 1):
+            if not raw.endswith(b"\n"):
+                break
+            where = f"{path} line {number}"
+            try:
+                res = json.loads(raw)
+                i, seed, pol = int(res["index"]), res["toss_seed"], res.get("policy")
+            except (ValueError, KeyError, TypeError):
+                raise ResumeError(f"{where} is not a result line of a campaign") from None
+            if not 0 <= i < len(seeds):
+                raise ResumeError(f"{where} is toss {i}, beyond the {len(seeds)} tosses asked for")
+            if seed != seeds[i] or pol != policy:
+                raise ResumeError(f"{where} is toss {i} of another run (toss seed {seed}, policy {pol!r}; "
+                                  f"this run's: {seeds[i]}, {policy!r})")
+            if i not in kept.where:
+                kept.where[i] = (kept.end, len(raw))
+                kept.caught += bool(res.get("caught"))
+                kept.sim_seconds += float(res.get("sim_seconds") or 0.0)
+            kept.end += len(raw)
+    return kept
 
 
 class ResultLines(Sequence):
@@ -298,8 +357,10 @@ class ResultLines(Sequence):
     when asked for: a run of millions of tosses holds one byte offset a toss, not its
     lines. ``offsets`` are the n + 1 byte offsets of the lines' starts and the file's end."""
 
-    def __init__(self, path: Path, offsets: np.ndarray):
+    def __init__(self, path: Path, offsets: np.ndarray, resumed: int = 0, resumed_sim_seconds: float = 0.0):
         self.path, self.offsets = Path(path), np.asarray(offsets, dtype=np.int64)
+        # how many of the lines an earlier run left (``run_tosses(resume=True)``), and their simulated time
+        self.resumed, self.resumed_sim_seconds = int(resumed), float(resumed_sim_seconds)
 
     def __len__(self) -> int:
         return len(self.offsets) - 1
@@ -326,14 +387,22 @@ class ResultLines(Sequence):
         return f"ResultLines({str(self.path)!r}, {len(self)} lines)"
 
 
-def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, desc, ray) -> ResultLines:
+def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, desc, ray,
+                   earlier: EarlierLines | None = None) -> ResultLines:
     from tqdm import tqdm
 
-    bar = tqdm(total=len(seeds), desc=desc or policy, unit="toss", file=sys.stderr, disable=not progress)
-    where: dict[int, tuple[int, int]] = {}  # index -> (offset, length) of its line in arrival order
-    caught = 0
+    earlier = earlier or EarlierLines({}, 0, 0, 0.0)
+    where = dict(earlier.where)  # index -> (offset, length) of its line in arrival order
+    caught = earlier.caught
+    todo = ((i, s) for i, s in enumerate(seeds) if i not in earlier.where)
+    left = len(seeds) - len(earlier.where)
+    bar = tqdm(total=len(seeds), initial=len(where), desc=desc or policy, unit="toss", file=sys.stderr,
+               disable=not progress)
     try:
-        with results_path.open("wb") as fh:
+        with results_path.open("r+b" if earlier.end else "wb") as fh:
+            fh.truncate(earlier.end)  # a last line cut short goes
+            fh.seek(earlier.end)
+
             def keep(res: dict) -> None:
                 nonlocal caught
                 line = (json.dumps(res) + "\n").encode()
@@ -346,19 +415,19 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
                 bar.set_postfix(caught=caught)
 
             if ray is not None:
-                for res in _ray_results(ray, fn, seeds, policy, workers):
+                for res in _ray_results(ray, fn, todo, policy, workers):
                     keep(res)
-            elif workers == 1 or len(seeds) <= 1:
-                for i, s in enumerate(seeds):
+            elif workers == 1 or left <= 1:
+                for i, s in todo:
                     keep(_run_one(fn, i, s, policy))
             else:
                 ctx = get_context("spawn")
-                with ProcessPoolExecutor(max_workers=min(workers, len(seeds)), mp_context=ctx,
+                with ProcessPoolExecutor(max_workers=min(workers, left), mp_context=ctx,
                                          initializer=init_worker) as pool:
                     # two a worker in flight: no worker waits for its next toss
                     finished = _as_finished(lambda job: pool.submit(_run_one, fn, *job, policy),
                                             lambda futs: wait(futs, return_when=FIRST_COMPLETED),
-                                            Future.result, enumerate(seeds), 2 * workers)
+                                            Future.result, todo, 2 * workers)
                     for res in finished:  # a dead worker (BrokenProcessPool) raises here, lines kept
                         keep(res)
     finally:
@@ -373,7 +442,7 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
             dst.write(src.read(length))
             offsets[i + 1] = offsets[i] + length
     os.replace(tmp, results_path)
-    return ResultLines(results_path, offsets)
+    return ResultLines(results_path, offsets, len(earlier.where), earlier.sim_seconds)
 
 
 # ---------------------------------------------------------------- summary
@@ -462,9 +531,11 @@ def rate_bars(ax, summaries: list[dict], labels: list[str], color="tab:blue", of
 
 
 def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, progress: bool = True,
-                 backend: str = "processes", ray_address: str | None = None) -> dict:
+                 backend: str = "processes", ray_address: str | None = None, resume: bool = False) -> dict:
     """N seeded tosses of ``policy`` on W processes (or W at a time on Ray: ``run_tosses``);
-    writes ``results.jsonl`` and ``summary.json`` in ``out_dir`` and returns the summary (5.2)."""
+    writes ``results.jsonl`` and ``summary.json`` in ``out_dir`` and returns the summary (5.2).
+    ``resume``: go on from the lines a stopped run of the same campaign (seed and policy;
+    any number of tosses up to ``tosses``) left in ``out_dir`` (``run_tosses``)."""
     tosses, seed, workers = int(tosses), int(seed), int(workers)
     check_policy(policy)
     seeds = toss_seeds(seed, tosses)
@@ -475,16 +546,18 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
         out.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()  # speed report only
         results = run_tosses(seeds, policy, workers, out / "results.jsonl", progress=progress, backend=backend,
-                             ray_address=ray_address)
+                             ray_address=ray_address, resume=resume)
         wall = time.perf_counter() - t0
     summary = summarise_results(results)
+    ran_now = summary["sim_seconds"] - results.resumed_sim_seconds  # the speed of this run's own tosses
     summary.update(
+        resumed=results.resumed,
         # the same lines counted as the thesis counted its 53 of 75 (5.2)
         repeatability=repeatability(results),
         # the rate against release speed and catch distance (5.2: "faster or farther from the base")
         difficulty=difficulty(results),
         wall_seconds=wall,
-        sim_per_wall=summary["sim_seconds"] / wall if wall > 0 else None,
+        sim_per_wall=ran_now / wall if wall > 0 and results.resumed < len(results) else None,
         policy=policy,
         seed=seed,
         workers=workers,
