@@ -14,6 +14,8 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
+from activecatch.experiments.record import write_summary
+
 
 class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
@@ -328,7 +330,7 @@ def _catch(args) -> int:
     summary["toss_band"], summary["true_flight"] = args.toss_band, args.true_flight
     summary["fit_constants_table"] = table_5_1_rows(rec)
     summary["figures"] = [Path(f).name for f in write_catch_figures(rec, out)]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     print(json.dumps({k: summary[k] for k in (
         "seed", "policy", "caught", "failure_mode", "catch_time_after_release", "catch_point_wam")}, indent=2))
     print(f"wrote {out}/summary.json" + ("" if video is None else f", {video}") + " and figures")

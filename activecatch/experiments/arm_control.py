@@ -48,7 +48,6 @@ The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from functools import partial
 from pathlib import Path
@@ -61,6 +60,7 @@ from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, rate_bars, run_tosses,
                                               summarise_results, toss_seeds)
+from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
 
@@ -186,5 +186,5 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, by_setting, out))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

@@ -19,7 +19,6 @@ true position (``arm_tracking``), and ``paired`` against the rigid arm toss by t
 
 from __future__ import annotations
 
-import json
 import os
 from functools import partial
 from pathlib import Path
@@ -32,6 +31,7 @@ from activecatch.experiments.arm_control import LABELS, arm_control_worker
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
 from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, run_tosses,
                                               summarise_results, toss_seeds)
+from activecatch.experiments.record import write_summary
 
 #: the cables' locked-rotor frequencies swept (Hz; None: the rigid arm, the twin's default)
 CABLE_HZ: tuple[float | None, ...] = (None, 60.0, 40.0, 30.0, 20.0, 12.0, 8.0)
@@ -127,6 +127,6 @@ def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary
 

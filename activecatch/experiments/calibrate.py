@@ -41,7 +41,6 @@ Here, in the twin:
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -55,6 +54,7 @@ from activecatch.calibration.joints import fit_planar_with_joints
 from activecatch.config import DEFAULT, WamLimits
 from activecatch.control.hold import WAM_HOLD_GAINS, JointHold
 from activecatch.experiments.floor_map import START_ERROR, build_rig, default_link, start_pointing
+from activecatch.experiments.record import write_summary
 from activecatch.geometry.stereo import triangulate
 from activecatch.kinematics.wam import endpoint, endpoint_pose
 from activecatch.sim.feg_errors import FegErrors, pitch_misalignment
@@ -365,5 +365,5 @@ def run(out_dir, seed: int = 0, rendered: bool = False, errors: FegErrors | None
     if plots:
         plot(results, out / "calibration.png")
         summary["files"] = {"plot": "calibration.png"}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

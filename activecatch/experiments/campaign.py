@@ -49,6 +49,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from activecatch.experiments.difficulty import difficulty, figure as difficulty_figure
+from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
 Z_95 = 1.959963984540054  # two-sided 95 % standard-normal quantile
@@ -568,5 +569,5 @@ def run_campaign(tosses: int, seed: int, policy: str, workers: int, out_dir, pro
     )
     difficulty_figure(summary["difficulty"], out / "difficulty.png",
                       f"{policy} policy, {tosses} tosses of campaign seed {seed}")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +47,7 @@ from activecatch.config import DEFAULT, CableDrive, Config
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.control.talon_servo import TalonServo
 from activecatch.experiments.arm_tracking import arm_tracking_error
+from activecatch.experiments.record import write_summary
 from activecatch.geometry import stereo
 from activecatch.kinematics import wam as wam_kin
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
@@ -568,5 +568,5 @@ def run(seed: int, policy: str, out_dir, video: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     rec = simulate_catch(seed, policy, record=True, video_path=(out / "catch.mp4") if video else None)
     summary = summarise(rec)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

@@ -31,7 +31,6 @@ session (the caller owns the gimbals and the packets).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +39,7 @@ import numpy as np
 
 from activecatch.config import DEFAULT
 from activecatch.control.hold import TALON_HOLD_GAINS, WAM_HOLD_GAINS, JointHold
+from activecatch.experiments.record import write_summary
 from activecatch.geometry.stereo import aim
 from activecatch.sim.twin import TALON_OPEN, Twin
 
@@ -293,5 +293,5 @@ def run(out_dir, seed: int = 0, frequencies=FREQUENCIES, duration: float = 3.0, 
     if plots:
         plot(res, out / "delay.png")
         summary["files"] = {"plot": "delay.png"}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

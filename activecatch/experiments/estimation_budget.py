@@ -25,7 +25,6 @@ joint errors). Writes ``{mode}/results.jsonl``, ``summary.json`` and
 
 from __future__ import annotations
 
-import json
 import os
 from functools import partial
 from pathlib import Path
@@ -34,6 +33,7 @@ from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, run_tosses, summarise_results,
                                               toss_seeds)
+from activecatch.experiments.record import write_summary
 
 MODES = ("oracle", "true_positions", "eyes")
 
@@ -92,5 +92,5 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

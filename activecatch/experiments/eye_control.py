@@ -79,7 +79,6 @@ Fig. 3-6 shows for the primary inertias).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,6 +89,7 @@ from activecatch.config import DEFAULT
 from activecatch.control import feg_controllers as fc
 from activecatch.control import feg_dynamics as fd
 from activecatch.control.hold import FEG_HOLD_GAINS, TALON_HOLD_GAINS, WAM_HOLD_GAINS, JointHold
+from activecatch.experiments.record import write_summary
 from activecatch.sim.feg_cable import DEFAULT_CABLE, CableParams, FegCable
 from activecatch.sim.scene import load_model
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
@@ -467,7 +467,7 @@ def run(out_dir, seed: int = 0, trajectories=TRAJECTORIES, omegas=OMEGAS, durati
     if figures:
         for label, recs in sets.items():
             summary["files"].update(write_figures(recs, out, seed, label))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary
 
 

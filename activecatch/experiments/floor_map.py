@@ -38,7 +38,6 @@ standard deviation and the largest absolute error per axis.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +48,7 @@ import numpy as np
 from activecatch.behaviours.servo import ServoSession, gravity_models
 from activecatch.config import DEFAULT
 from activecatch.control.hold import TALON_HOLD_GAINS, WAM_HOLD_GAINS, JointHold
+from activecatch.experiments.record import write_summary
 from activecatch.geometry.stereo import aim, compensate_focal_points, triangulate, triangulate_general
 from activecatch.sim.feg_errors import FegErrors, apply_feg_errors
 from activecatch.sim.twin import TALON_OPEN, WAM_ZERO, Twin
@@ -385,5 +385,5 @@ def run(out_dir, seed: int = 0, n: int = 7, rendered: bool = False, errors: FegE
     if plots:
         plot(record, summary, out / "floor_map.png")
         summary["files"] = {"plot": "floor_map.png"}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

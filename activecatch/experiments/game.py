@@ -34,6 +34,7 @@ import numpy as np
 
 from activecatch.behaviours.catching import policy as get_policy
 from activecatch.behaviours.game import CAUSE_KINDS, DONE, GAME, CatchGame, GameParams, cause_kind
+from activecatch.experiments.record import write_summary
 from activecatch.sim.thrower import sample_toss
 
 #: Constant mixed into the game's seed (like the other experiments' streams).
@@ -155,7 +156,7 @@ def run(out_dir, rounds: int = 10, seed: int = 0, policy: str = "improved", audi
         from activecatch.experiments.game_audio import render_cues
 
         summary["audio"] = render_cues(cues, out, float(twin.time), video=(out / "game.mp4") if video else None)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    write_summary(out, summary, indent=1, default=_json_default)
     return summary
 
 

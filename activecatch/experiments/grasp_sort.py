@@ -53,6 +53,7 @@ from activecatch.behaviours.search import FOUND, NO_OBJECT
 from activecatch.behaviours.servo import gravity_models
 from activecatch.experiments.catch import make_arm_controller
 from activecatch.experiments.floor_map import FLOOR_MAP_WAM_Q, THROWER_ASIDE
+from activecatch.experiments.record import write_summary
 from activecatch.kinematics.wam import endpoint_pose
 from activecatch.sim.fast_camera import DEFAULT_COLOURED_GEOMS
 from activecatch.sim.objects import (
@@ -356,7 +357,7 @@ def run(out_dir, seed: int = 0, objects: int = 15, rendered: bool = False, video
         truth=[o.to_dict() for o in objs],
         video="grasp_sort.mp4" if video else None,
     )
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    write_summary(out, summary, indent=1, default=float)
     return summary
 
 

@@ -28,12 +28,12 @@ The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seeds
+from activecatch.experiments.record import write_summary
 
 POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
 TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
@@ -121,7 +121,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},
         "errors": errors,  # tosses whose simulation raised (an "error" line in results/)
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     _plot(rates, out / "hand_tolerance.png")
     return summary
 

@@ -23,13 +23,13 @@ The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seeds
+from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
 POLICIES = ("snatch", "thesis")
@@ -145,5 +145,5 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
                              "tolerance": "~1/2 in, < 5 ms (5.3.1)"},
     }
     summary["figure"] = str(_figure(by_policy, out))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

@@ -7,7 +7,6 @@ release; the overview camera shows the whole flight.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from activecatch.control.hold import FEG_HOLD_GAINS, TALON_HOLD_GAINS, WAM_HOLD_GAINS, JointHold
+from activecatch.experiments.record import write_summary
 from activecatch.geometry.stereo import aim
 from activecatch.sim.thrower import Toss, sample_toss
 from activecatch.sim.twin import TALON_OPEN, WAM_HOME, Twin
@@ -190,5 +190,5 @@ def run(seed: int, out_dir: str | Path, video: bool = True) -> dict:
     summary = summarise(record)
     summary["files"] = {"video": "toss.mp4" if video else None, "plot": "path.png"}
     plot_path(record, out / "path.png")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

@@ -42,7 +42,6 @@ tasks (``campaign.run_tosses``); both give the same lines.
 
 from __future__ import annotations
 
-import json
 import os
 from functools import partial
 from pathlib import Path
@@ -53,6 +52,7 @@ from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import (ERROR_MODE, TOSS_SEED_RULE, backend_session, paired, rate_bars,
                                               run_tosses, summarise_results, toss_seeds)
+from activecatch.experiments.record import write_summary
 from activecatch.sim.thrower import ThrowerParams
 
 #: the thrower's flight-time window in every band (s): wide enough not to shape the bands
@@ -184,5 +184,5 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(out, summary)
     return summary

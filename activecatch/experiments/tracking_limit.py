@@ -36,7 +36,6 @@ as it is, for comparison.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -48,6 +47,7 @@ from activecatch.config import DEFAULT
 from activecatch.control.feg_dynamics import FegParams
 from activecatch.estimation.kalman_tracker import KalmanTrackerParams
 from activecatch.experiments.delay import build_eye_rig
+from activecatch.experiments.record import write_summary
 from activecatch.geometry.stereo import aim
 
 #: The line of the pass in the FEG frame (m): x, y fixed, z from START_Z to END_Z.
@@ -276,7 +276,7 @@ def run(out_dir, seed: int = 0, speeds=SPEEDS, presets: dict | None = None, plot
     if plots:
         plot(summary, traces, out / "tracking_limit.png")
         summary["files"] = {"plot": "tracking_limit.png"}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    write_summary(out, summary, default=float)
     return summary
 
 
