@@ -339,6 +339,18 @@ def test_the_ray_backend_records_a_raising_toss_and_keeps_the_rest(local_ray, tm
     assert all(r["caught"] for i, r in enumerate(res) if i != 2)
 
 
+def test_the_ray_backend_resumes_a_run_of_local_processes(local_ray, tmp_path):
+    def work(seed, policy):
+        return {"seed": seed, "policy": policy, "caught": seed % 2 == 0, "failure_mode": None, "sim_seconds": 1.0}
+
+    seeds = campaign.toss_seeds(4, 5)
+    whole, path = tmp_path / "whole.jsonl", tmp_path / "r.jsonl"
+    campaign.run_tosses(seeds, "thesis", 1, whole, fn=work, progress=False)
+    campaign.run_tosses(seeds[:2], "thesis", 1, path, fn=work, progress=False)
+    res = campaign.run_tosses(seeds, "thesis", 2, path, fn=work, progress=False, backend="ray", resume=True)
+    assert res.resumed == 2 and path.read_bytes() == whole.read_bytes()
+
+
 def test_backend_arguments_are_checked(tmp_path):
     with pytest.raises(ValueError, match="backend"):
         run_campaign(2, 0, "thesis", 1, tmp_path / "x", backend="mpi")
