@@ -334,16 +334,16 @@ def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLine
         for number, raw in enumerate(fh, 1):
             if not raw.endswith(b"\n"):
                 break
-            where = f"{path} line {number}"
+            at = f"{path} line {number}"
             try:
                 res = json.loads(raw)
                 i, seed, pol = int(res["index"]), res["toss_seed"], res.get("policy")
             except (ValueError, KeyError, TypeError):
-                raise ResumeError(f"{where} is not a result line of a campaign") from None
+                raise ResumeError(f"{at} is not a result line of a campaign") from None
             if not 0 <= i < len(seeds):
-                raise ResumeError(f"{where} is toss {i}, beyond the {len(seeds)} tosses asked for")
+                raise ResumeError(f"{at} is toss {i}, beyond the {len(seeds)} tosses asked for")
             if seed != seeds[i] or pol != policy:
-                raise ResumeError(f"{where} is toss {i} of another run (toss seed {seed}, policy {pol!r}; "
+                raise ResumeError(f"{at} is toss {i} of another run (toss seed {seed}, policy {pol!r}; "
                                   f"this run's: {seeds[i]}, {policy!r})")
             if i not in kept.where:
                 kept.where[i] = (kept.end, len(raw))
