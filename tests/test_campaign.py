@@ -4,6 +4,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from activecatch.experiments import campaign
 from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
@@ -288,6 +290,20 @@ def test_a_stopped_run_resumes_where_it_stopped(tmp_path):
     assert path.read_bytes() == whole.read_bytes() and res.resumed == 3 and res.resumed_sim_seconds == 4.5
     again = campaign.run_tosses(seeds, "thesis", 1, path, fn=counted, progress=False, resume=True)
     assert len(ran) == 3 and again.resumed == 6 and path.read_bytes() == whole.read_bytes()  # nothing left to run
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(stop=st.integers(0, 5), torn=st.floats(0.0, 0.99))
+def test_a_run_stopped_anywhere_resumes_to_the_same_file(tmp_path, stop, torn):
+    seeds = campaign.toss_seeds(9, 6)
+    whole = tmp_path / "whole.jsonl"
+    if not whole.exists():
+        campaign.run_tosses(seeds, "thesis", 1, whole, fn=_fake_toss, progress=False)
+    lines = whole.read_bytes().splitlines(keepends=True)
+    path = tmp_path / "r.jsonl"  # the first `stop` lines, then part of the next as a stop mid-write leaves it
+    path.write_bytes(b"".join(lines[:stop]) + lines[stop][:int(torn * (len(lines[stop]) - 1))])
+    res = campaign.run_tosses(seeds, "thesis", 1, path, fn=_fake_toss, progress=False, resume=True)
+    assert res.resumed == stop and path.read_bytes() == whole.read_bytes()
 
 
 @pytest.mark.parametrize("seed, policy, tosses, says", [(10, "thesis", 6, "another run"),
