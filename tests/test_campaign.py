@@ -1,4 +1,4 @@
-"""Campaign runner: Wilson interval by hand, seeds by index, W-independence, replay."""
+"""Campaign runner: Wilson interval by hand, seeds by index, W-independence, replay, lines on disk, resume."""
 
 import json
 
