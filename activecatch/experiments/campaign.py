@@ -41,7 +41,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager, nullcontext
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable, Iterable
@@ -70,7 +70,24 @@ def toss_seed(seed: int, index: int) -> int:
 TOSS_SEED_RULE = "toss_seed(seed, i) = SeedSequence(seed, spawn_key=(i,)).generate_state(1, uint32)[0]"
 
 
-class TossSeeds(Sequence):
+class _LazySequence(Sequence):
+    """A read-only sequence whose item ``i`` is made by ``_item(i)`` only when asked for;
+    indexing (negative indices, slices, ``IndexError``) as a list's."""
+
+    def _item(self, i: int):
+        raise NotImplementedError
+
+    def __getitem__(self, i):
+        n = len(self)
+        if isinstance(i, slice):
+            return [self._item(j) for j in range(*i.indices(n))]
+        j = int(i) + n if int(i) < 0 else int(i)
+        if not 0 <= j < n:
+            raise IndexError(f"index {i} out of range for {type(self).__name__} of {n}")
+        return self._item(j)
+
+
+class TossSeeds(_LazySequence):
     """The toss seeds of a run of ``tosses`` tosses with seed ``seed``: ``toss_seed`` of
     each index, drawn when asked for, so that a run of any length starts at once."""
 
@@ -83,12 +100,7 @@ class TossSeeds(Sequence):
     def __len__(self) -> int:
         return self.tosses
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(self.tosses))]
-        i = int(i) + self.tosses if int(i) < 0 else int(i)
-        if not 0 <= i < self.tosses:
-            raise IndexError(f"toss index {i} out of range for {self.tosses} tosses")
+    def _item(self, i: int) -> int:
         return toss_seed(self.seed, i)
 
     def __repr__(self) -> str:
@@ -284,9 +296,9 @@ def backend_session(backend: str, workers: int, ray_address: str | None = None):
     return _ray_session(workers, ray_address) if backend == "ray" else nullcontext()
 
 
-def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path, fn: Callable[[int, str], dict] = catch_worker,
-               progress: bool = True, desc: str | None = None, backend: str = "processes",
-               ray_address: str | None = None, resume: bool = False) -> ResultLines:
+def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path,
+               fn: Callable[[int, str], dict] = catch_worker, progress: bool = True, desc: str | None = None,
+               backend: str = "processes", ray_address: str | None = None, resume: bool = False) -> ResultLines:
     """Run ``fn(seed, policy)`` for every seed on ``workers`` processes ("spawn"
     context; one worker runs in this process), or with ``backend="ray"`` as Ray tasks,
     ``workers`` at a time (``_ray_results``, on the cluster at ``ray_address``). Each
@@ -313,12 +325,12 @@ class ResumeError(ValueError):
 
 @dataclass
 class EarlierLines:
-    """What a resumed run keeps of its results file (``_earlier_lines``)."""
+    """What a resumed run keeps of its results file (``_earlier_lines``); by default nothing."""
 
-    where: dict[int, tuple[int, int]]  # toss index -> (offset, length) of its line
-    end: int  # byte offset after the last whole line
-    caught: int
-    sim_seconds: float
+    where: dict[int, tuple[int, int]] = field(default_factory=dict)  # toss index -> (offset, length) of its line
+    end: int = 0  # byte offset after the last whole line
+    caught: int = 0
+    sim_seconds: float = 0.0
 
 
 def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLines:
@@ -327,7 +339,7 @@ def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLine
     is left out, to be run again; a line of another run (another toss seed at its index,
     an index beyond ``seeds``, another policy) or one that is not a result line is a
     ``ResumeError``."""
-    kept = EarlierLines({}, 0, 0, 0.0)
+    kept = EarlierLines()
     if not path.exists():
         return kept
     with path.open("rb") as fh:
@@ -353,7 +365,7 @@ def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLine
     return kept
 
 
-class ResultLines(Sequence):
+class ResultLines(_LazySequence):
     """The result lines of a run in index order, each read from its ``results.jsonl``
     when asked for: a run of millions of tosses holds one byte offset a toss, not its
     lines. ``offsets`` are the n + 1 byte offsets of the lines' starts and the file's end."""
@@ -366,12 +378,7 @@ class ResultLines(Sequence):
     def __len__(self) -> int:
         return len(self.offsets) - 1
 
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(len(self)))]
-        i = int(i) + len(self) if int(i) < 0 else int(i)
-        if not 0 <= i < len(self):
-            raise IndexError(f"line {i} out of range for {len(self)} lines")
+    def _item(self, i: int) -> dict:
         with self.path.open("rb") as fh:
             fh.seek(self.offsets[i])
             return json.loads(fh.read(self.offsets[i + 1] - self.offsets[i]))
@@ -392,7 +399,7 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
                    earlier: EarlierLines | None = None) -> ResultLines:
     from tqdm import tqdm
 
-    earlier = earlier or EarlierLines({}, 0, 0, 0.0)
+    earlier = earlier or EarlierLines()
     where = dict(earlier.where)  # index -> (offset, length) of its line in arrival order
     caught = earlier.caught
     todo = ((i, s) for i, s in enumerate(seeds) if i not in earlier.where)

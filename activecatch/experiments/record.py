@@ -54,7 +54,7 @@ def software() -> dict:
 def write_summary(out_dir, summary: dict, **dump_options) -> Path:
     """Add ``software()`` to ``summary`` (in place) and write it to ``out_dir/summary.json``
     (``json.dumps`` with ``indent=2`` unless ``dump_options`` say otherwise). Returns the path."""
-    summary["software"] = software()
+    summary["software"] = dict(software())  # a copy: the cached block stays as it was
     path = Path(out_dir) / "summary.json"
     path.write_text(json.dumps(summary, **{"indent": 2, **dump_options}))
     return path
