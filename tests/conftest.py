@@ -13,6 +13,18 @@ settings.register_profile("activecatch", derandomize=True, deadline=None)
 settings.load_profile("activecatch")
 
 
+#: the xdist group of the tests that start a local Ray instance, and of those that need none running: Ray's
+#: "auto" address finds any instance on the machine, so they run on one worker, one after another
+#: (run-tests.sh: --dist loadgroup)
+RAY_GROUP = "ray"
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "local_ray" in item.fixturenames:
+            item.add_marker(pytest.mark.xdist_group(RAY_GROUP))
+
+
 @pytest.fixture(scope="module")
 def local_ray():
     """A local Ray instance of 2 CPUs for one module's Ray tests (run_tosses uses the one it finds)."""

@@ -206,6 +206,7 @@ def test_catch_replays_a_campaign_toss(tmp_path, capsys):
     assert '"caught"' in capsys.readouterr().out
 
 
+@pytest.mark.xdist_group("ray")  # conftest.RAY_GROUP: no local Ray instance of another test may be running
 @pytest.mark.parametrize("command", [
     ["campaign"],
     ["experiment", "estimation-budget"],
