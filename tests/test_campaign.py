@@ -1,13 +1,15 @@
 """Campaign runner: Wilson interval by hand, seeds by index, W-independence, replay, lines on disk, resume."""
 
+import functools
 import json
+import re
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from activecatch.experiments import campaign
+from activecatch.experiments import campaign, record
 from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
 from activecatch.experiments.catch import MISS_MODES
 from activecatch.experiments.difficulty import difficulty
@@ -269,22 +271,19 @@ def test_a_stopped_run_resumes_where_it_stopped(tmp_path):
     whole = tmp_path / "whole.jsonl"
     campaign.run_tosses(seeds, "thesis", 1, whole, fn=_fake_toss, progress=False)
     path = tmp_path / "r.jsonl"
+    stop_at, ran = [seeds[3]], []
 
-    def stops_at_third(seed, policy):
-        if seed == seeds[3]:
+    def counted(seed, policy):  # one worker function for both runs: a resume needs the same one
+        if seed in stop_at:
             raise KeyboardInterrupt
-        return _fake_toss(seed, policy)
-
-    with pytest.raises(KeyboardInterrupt):  # stopped at toss 3 of 4, with its lines 0-2 on disk
-        campaign.run_tosses(seeds[:4], "thesis", 1, path, fn=stops_at_third, progress=False)
-    with path.open("ab") as fh:
-        fh.write(b'{"index": 3, "toss_se')  # and a line cut short as the run stopped
-    ran = []
-
-    def counted(seed, policy):
         ran.append(seed)
         return _fake_toss(seed, policy)
 
+    with pytest.raises(KeyboardInterrupt):  # stopped at toss 3 of 4, with its lines 0-2 on disk
+        campaign.run_tosses(seeds[:4], "thesis", 1, path, fn=counted, progress=False)
+    with path.open("ab") as fh:
+        fh.write(b'{"index": 3, "toss_se')  # and a line cut short as the run stopped
+    stop_at.clear(), ran.clear()
     res = campaign.run_tosses(seeds, "thesis", 1, path, fn=counted, progress=False, resume=True)
     assert ran == list(seeds[3:])  # only the tosses the earlier run lacked, six asked for now
     assert path.read_bytes() == whole.read_bytes() and res.resumed == 3 and res.resumed_sim_seconds == 4.5
@@ -302,6 +301,7 @@ def test_a_run_stopped_anywhere_resumes_to_the_same_file(tmp_path, stop, torn):
     lines = whole.read_bytes().splitlines(keepends=True)
     path = tmp_path / "r.jsonl"  # the first `stop` lines, then part of the next as a stop mid-write leaves it
     path.write_bytes(b"".join(lines[:stop]) + lines[stop][:int(torn * (len(lines[stop]) - 1))])
+    campaign.writer_path(path).write_bytes(campaign.writer_path(whole).read_bytes())  # the same code wrote both
     res = campaign.run_tosses(seeds, "thesis", 1, path, fn=_fake_toss, progress=False, resume=True)
     assert res.resumed == stop and path.read_bytes() == whole.read_bytes()
 
@@ -320,6 +320,63 @@ def test_resuming_another_runs_file_is_refused_and_loses_nothing(tmp_path, seed,
     with pytest.raises(campaign.ResumeError, match="not a result line"):
         campaign.run_tosses(campaign.toss_seeds(9, 3), "thesis", 1, path, fn=_fake_toss, progress=False, resume=True)
     assert path.read_bytes() == b"not json\n" and before
+
+
+def test_the_run_names_the_code_that_writes_its_lines_before_the_first(tmp_path):
+    path = tmp_path / "r.jsonl"
+
+    def stops_at_once(seed, policy):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        campaign.run_tosses([0, 1], "thesis", 1, path, fn=stops_at_once, progress=False)
+    assert path.read_bytes() == b"" and campaign.writer_path(path) == tmp_path / "r.software.json"
+    w = json.loads(campaign.writer_path(path).read_text())
+    assert w == campaign.writer(stops_at_once) and w["software"] == record.software()
+    assert w["worker"] == ("test_campaign.test_the_run_names_the_code_that_writes_its_lines_before_the_first"
+                           ".<locals>.stops_at_once")
+    assert campaign.worker_name(functools.partial(_fake_toss, policy="x")) == "test_campaign._fake_toss(policy='x')"
+
+
+def _other(sw: dict, key: str) -> dict:
+    return {**sw, key: f"{sw[key]}-other"}
+
+
+@pytest.mark.parametrize("change, says", [
+    ("source", "source sha256:"), ("mujoco", "mujoco "), ("numpy", "numpy "), ("python", "python "),
+    ("worker", "worker test_campaign._fake_toss against test_campaign._other_toss"),
+    ("no record", "has no r.software.json"), ("bad record", "is not a record of the software")])
+def test_lines_of_other_code_are_not_resumed_and_lose_nothing(tmp_path, change, says):
+    path, seeds = tmp_path / "r.jsonl", campaign.toss_seeds(9, 4)
+    campaign.run_tosses(seeds[:2], "thesis", 1, path, fn=_fake_toss, progress=False)
+    w = campaign.writer_path(path)
+    if change == "no record":
+        w.unlink()
+    elif change == "bad record":
+        w.write_text("{}")
+    elif change != "worker":  # the earlier run's software differed in one result-defining entry
+        earlier = json.loads(w.read_text())
+        w.write_text(json.dumps({**earlier, "software": _other(earlier["software"], change)}))
+    before = path.read_bytes(), w.read_bytes() if w.exists() else None
+    fn = _other_toss if change == "worker" else _fake_toss
+    with pytest.raises(campaign.ResumeError, match=re.escape(says)) as err:
+        campaign.run_tosses(seeds, "thesis", 1, path, fn=fn, progress=False, resume=True)
+    assert "\n" not in str(err.value)
+    assert (path.read_bytes(), w.read_bytes() if w.exists() else None) == before
+
+
+def test_a_commit_that_changes_no_code_still_resumes(tmp_path, monkeypatch):
+    path, seeds = tmp_path / "r.jsonl", campaign.toss_seeds(9, 4)
+    campaign.run_tosses(seeds[:2], "thesis", 1, path, fn=_fake_toss, progress=False)
+    sw = record.software()
+    monkeypatch.setattr(record, "software", lambda: {**sw, "commit": "0" * 40, "modified": not sw["modified"]})
+    res = campaign.run_tosses(seeds, "thesis", 1, path, fn=_fake_toss, progress=False, resume=True)
+    assert res.resumed == 2 and len(res) == 4
+    assert json.loads(campaign.writer_path(path).read_text())["software"]["commit"] == "0" * 40
+
+
+def _other_toss(seed, policy):
+    return _fake_toss(seed, policy)
 
 
 def test_a_campaign_resumed_with_more_tosses_is_the_longer_campaign(two_campaigns, tmp_path):

@@ -21,9 +21,12 @@ hand-tolerance, snatch-vs-catch) holds one ``backend_session`` around them all.
 
 Files: ``results.jsonl`` gets one line per toss as soon as it finishes (a
 crash loses nothing) and is rewritten in index order at the end;
-``summary.json`` is written at the end. A stopped campaign goes on with
-``resume``: the tosses whose lines are in the file are kept, the rest run, and
-the file ends the same as a run that never stopped. The driver keeps the lines
+``results.software.json``, written before the first line, names the software and
+the worker function that write the lines (``writer``); ``summary.json`` is written
+at the end. A stopped campaign goes on with ``resume``: the tosses whose lines are
+in the file are kept, the rest run, and the file ends the same as a run that never
+stopped. Lines written by other software (another source digest, Python, MuJoCo or
+NumPy) or by another worker function are not resumed. The driver keeps the lines
 on disk (``ResultLines``), so a campaign of millions of tosses needs little
 memory on the machine that runs it. Wall-clock time is measured only to report
 the simulation's speed (``sim_per_wall``, of the tosses run this time); no
@@ -32,6 +35,7 @@ result depends on it.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -49,6 +53,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from activecatch.experiments.difficulty import difficulty, figure as difficulty_figure
+from activecatch.experiments import record
 from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
@@ -310,13 +315,61 @@ def run_tosses(seeds: Sequence[int], policy: str, workers: int, results_path,
     ``resume``: keep the lines that an earlier run of the same seeds and policy left in
     ``results_path`` (it stopped, or had fewer tosses) and run only the tosses it lacks
     (``_earlier_lines``; its lines must state ``policy`` as ``fn``'s lines do, like
-    ``catch_worker``'s). A file of another run is a ``ResumeError``, before anything is
-    written."""
+    ``catch_worker``'s). A file of another run, or one whose lines other software or
+    another worker function wrote (``writer_path``), is a ``ResumeError``, before
+    anything is written."""
     results_path = Path(results_path)
+    me = writer(fn)
     with backend_session(backend, workers, ray_address) as ray:  # joined before anything is written
         earlier = _earlier_lines(results_path, seeds, policy) if resume else None
+        if earlier is not None and earlier.where:
+            _check_writer(results_path, me)
         results_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = writer_path(results_path).with_suffix(".tmp")
+        tmp.write_text(json.dumps(me, indent=2))
+        os.replace(tmp, writer_path(results_path))  # before the first line, whole or not at all
         return _run_and_write(seeds, policy, workers, results_path, fn, progress, desc, ray, earlier)
+
+
+def writer_path(results_path) -> Path:
+    """Where a run's ``writer`` record lies: ``results.jsonl`` -> ``results.software.json``."""
+    return Path(results_path).with_suffix(".software.json")
+
+
+def worker_name(fn) -> str:
+    """``fn``'s module and qualified name, with a ``functools.partial``'s arguments: the
+    same worker function gives the same name in every process and session."""
+    if isinstance(fn, functools.partial):
+        args = [repr(a) for a in fn.args] + [f"{k}={v!r}" for k, v in sorted(fn.keywords.items())]
+        return f"{worker_name(fn.func)}({', '.join(args)})"
+    return f"{getattr(fn, '__module__', None)}.{getattr(fn, '__qualname__', type(fn).__qualname__)}"
+
+
+def writer(fn) -> dict:
+    """What writes a run's lines: this process's ``record.software()`` and ``worker_name(fn)``."""
+    return {"software": dict(record.software()), "worker": worker_name(fn)}
+
+
+def _check_writer(results_path: Path, me: dict) -> None:
+    """A ``ResumeError`` unless the earlier run's ``writer`` record says that the same
+    software (``record.RESULT_DEFINING``) and worker function wrote its lines."""
+    path = writer_path(results_path)
+    try:
+        earlier = json.loads(path.read_text())
+        sw, worker = earlier["software"], earlier["worker"]
+    except FileNotFoundError:
+        raise ResumeError(f"{results_path} has no {path.name}, so nothing says which software wrote its lines; "
+                          "start the run afresh") from None
+    except (ValueError, KeyError, TypeError):
+        raise ResumeError(f"{path} is not a record of the software that wrote {results_path.name}") from None
+    differs = record.software_differences(sw, me["software"])
+    if worker != me["worker"]:
+        differs.append(f"worker {worker} against {me['worker']}")
+    if differs:
+        commit = sw.get("commit")
+        by = f" (commit {commit[:12]}{', modified' if sw.get('modified') else ''})" if commit else ""
+        raise ResumeError(f"{results_path}'s lines were written by other code{by}: {'; '.join(differs)}; "
+                          "resume with that code, or start the run afresh")
 
 
 class ResumeError(ValueError):
