@@ -158,7 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
     camp.add_argument("--resume", action="store_true",
                       help="go on from the lines a stopped run of the same campaign (--seed, --policy) left in "
-                           "--out's results.jsonl: run only the tosses it lacks")
+                           "--out's results.jsonl: run only the tosses it lacks (refused if other code wrote them: "
+                           "results.software.json)")
     _add_backend_options(camp, "the tosses")
 
     game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
