@@ -36,6 +36,26 @@ def test_tolerance_is_the_offset_both_sides_keep_half_the_base_rate():
     assert ht.tolerance_from_rates({-5: 1, -10: 0.1, -20: 1, 5: 1, 10: 1, 20: 1}, 1.0) == 5
 
 
+def test_a_side_that_never_falls_below_half_gives_only_a_lower_bound():
+    rates = {-20: 0.2, -10: 0.6, -5: 0.9, 5: 0.8, 10: 0.5, 20: 0.45}
+    assert ht.side_reaches(rates, 1.0) == {"-": (10, True), "+": (10, True)}
+    assert not ht.tolerance_is_lower_bound(rates, 1.0)
+    held = {-20: 0.9, -10: 1.0, 10: 1.0, 20: 0.8}  # both sides hold out to the largest offset tried
+    assert ht.side_reaches(held, 1.0) == {"-": (20, False), "+": (20, False)}
+    assert ht.tolerance_from_rates(held, 1.0) == 20 and ht.tolerance_is_lower_bound(held, 1.0)
+    one = {-20: 0.9, -10: 1.0, 10: 1.0, 20: 0.3}  # the late side ends at 10: a bounded tolerance
+    assert ht.tolerance_from_rates(one, 1.0) == 10 and not ht.tolerance_is_lower_bound(one, 1.0)
+    tie = {-10: 1.0, 10: 1.0, 20: 0.3}  # "-" holds to 10, all it tried; "+" ends at 10: bounded
+    assert ht.tolerance_from_rates(tie, 1.0) == 10 and not ht.tolerance_is_lower_bound(tie, 1.0)
+    assert ht.side_reaches({-5: 1.0, 5: 1.0}, 0.0) == {"-": (0, True), "+": (0, True)}
+
+
+def test_the_offsets_tried_bracket_the_thesis_figures_and_reach_past_them():
+    for grid, thesis in ((ht.POSITION_OFFSETS_MM, ht.THESIS_POSITION_MM), (ht.TIME_OFFSETS_MS, ht.THESIS_TIME_MS)):
+        assert sorted(-v for v in grid if v < 0) == sorted(v for v in grid if v > 0)  # the same both sides
+        assert min(v for v in grid if v > 0) <= thesis and max(grid) >= 2 * thesis
+
+
 def test_the_physics_decides_a_perfectly_aimed_catch_and_a_4_cm_miss():
     # toss 0 of campaign seed 0, the true flight given to the catcher
     seed = 3757552657
@@ -61,4 +81,9 @@ def test_the_run_derives_each_tolerance_from_its_settings_rates(tmp_path, monkey
             {v: rates[ht.setting_name(a, v)] for v in (-40, 5)}, 1.0)
     assert rates["y-40"] == 0.0 and summary["position_tolerance_mm"]["y"] == 0  # 4 cm off across the fingers
     assert summary["timing_tolerance_ms"] == ht.tolerance_from_rates({-5: rates["dt-5"], 5: rates["dt+5"]}, 1.0)
+    assert summary["position_reach_mm"]["y"]["-"] == 0  # the side that set y's tolerance, which is bounded
+    assert summary["at_least"]["y"] is False and set(summary["at_least"]) == {"x", "y", "z", "timing"}
+    timing = {-5: rates["dt-5"], 5: rates["dt+5"]}
+    assert summary["at_least"]["timing"] == ht.tolerance_is_lower_bound(timing, 1.0)
+    assert summary["timing_reach_ms"] == {k: r for k, (r, _) in ht.side_reaches(timing, 1.0).items()}
     assert (tmp_path / "hand_tolerance.png").stat().st_size > 0

@@ -16,10 +16,14 @@ oracle=True)``), and then deliberately misses by a known amount:
   (``close_lead - dt``), for each ``dt`` in ``TIME_OFFSETS_MS``.
 
 Each setting is run on the same ``tosses`` toss seeds (``campaign.toss_seed``)
-as the zero-offset baseline. The tolerance of one axis (or of the timing) is
-the largest offset, on both sides, out to which the success rate stays at or
-above half the baseline's. The result says how forgiving the twin's hand and
-arm are; the thesis's figure is a best case of the real hand.
+as the zero-offset baseline. The reach of one side of an axis (or of the timing)
+is the largest offset out to which the success rate stays at or above half the
+baseline's; the tolerance is the smaller of the two sides' reaches. A side whose
+rate never falls below half within the offsets tried gives only a lower bound
+(``at_least`` in the summary). The offsets run to 40 mm and 30 ms, two to three
+times the thesis's figures, in steps of 5 mm and 5 ms out to 20 mm and 20 ms, so
+that the thesis's 12.7 mm lies between two of them and its 5 ms is one. The result says how forgiving
+the twin's hand and arm are; the thesis's figure is a best case of the real hand.
 
 The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 (``campaign.run_tosses``); both give the same lines.
@@ -35,8 +39,8 @@ from matplotlib.figure import Figure
 from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seeds
 from activecatch.experiments.record import write_summary
 
-POSITION_OFFSETS_MM = (-20, -10, -5, 5, 10, 20)
-TIME_OFFSETS_MS = (-20, -10, -5, 5, 10, 20)
+POSITION_OFFSETS_MM = (-40, -30, -20, -15, -10, -5, 5, 10, 15, 20, 30, 40)
+TIME_OFFSETS_MS = (-30, -20, -15, -10, -5, 5, 10, 15, 20, 30)
 AXES = ("x", "y", "z")
 THESIS_POSITION_MM = 12.7  # 5.3.1
 THESIS_TIME_MS = 5.0  # 5.3.1
@@ -75,20 +79,35 @@ def tolerance_worker(seed: int, spec: str) -> dict:
             "sim_seconds": rec.sim_seconds}
 
 
+def side_reaches(rates: dict[float, float], base_rate: float) -> dict[str, tuple[float, bool]]:
+    """Per side ("-", "+"): the largest |offset| out to which the rate stays >= base_rate / 2
+    (0 when the smallest offset of that side falls below), and whether an offset beyond it
+    was tried and fell below (False: the reach is only a lower bound)."""
+    out = {}
+    for name, sign in (("-", -1), ("+", 1)):
+        reach, ended = 0.0, base_rate <= 0.0
+        if not ended:
+            for off in sorted((o for o in rates if o * sign > 0), key=abs):
+                if rates[off] < 0.5 * base_rate:
+                    ended = True
+                    break
+                reach = abs(off)
+        out[name] = (float(reach), ended)
+    return out
+
+
 def tolerance_from_rates(rates: dict[float, float], base_rate: float) -> float:
     """The largest |offset| out to which, on both sides, the rate stays >= base_rate / 2
-    (0 when even the smallest offset on one side falls below)."""
-    if base_rate <= 0.0:
-        return 0.0
-    bound = float("inf")
-    for sign in (1, -1):
-        reach = 0.0
-        for off in sorted((o for o in rates if o * sign > 0), key=abs):
-            if rates[off] < 0.5 * base_rate:
-                break
-            reach = abs(off)
-        bound = min(bound, reach)
-    return bound
+    (0 when even the smallest offset on one side falls below): the smaller side's reach."""
+    return min(reach for reach, _ in side_reaches(rates, base_rate).values())
+
+
+def tolerance_is_lower_bound(rates: dict[float, float], base_rate: float) -> bool:
+    """Whether ``tolerance_from_rates`` is only a lower bound: the side (or sides) that set it
+    never fell below half the base rate within the offsets tried."""
+    sides = side_reaches(rates, base_rate).values()
+    tol = min(reach for reach, _ in sides)
+    return not any(ended for reach, ended in sides if reach == tol)
 
 
 def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", workers: int = 2,
@@ -102,7 +121,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
     rates: dict[str, float] = {}
     errors = 0
-    # one Ray session for the 25 runs, joined before anything is written
+    # one Ray session for all the runs, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
         for s in settings:
@@ -111,13 +130,20 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
             rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
             errors += sum(r.get("failure_mode") == ERROR_MODE for r in res)
     base = rates["base"]
-    tol_mm = {a: tolerance_from_rates({v: rates[setting_name(a, v)] for v in POSITION_OFFSETS_MM}, base)
-              for a in AXES}
-    tol_ms = tolerance_from_rates({v: rates[setting_name("dt", v)] for v in TIME_OFFSETS_MS}, base)
+    by_axis = {a: {v: rates[setting_name(a, v)] for v in POSITION_OFFSETS_MM} for a in AXES}
+    timing = {v: rates[setting_name("dt", v)] for v in TIME_OFFSETS_MS}
     summary = {
         "policy": policy, "tosses": tosses, "seed": seed, "oracle": True, "backend": backend,
         "base_success_rate": base, "success_rate": rates,
-        "position_tolerance_mm": tol_mm, "timing_tolerance_ms": tol_ms,
+        "position_tolerance_mm": {a: tolerance_from_rates(r, base) for a, r in by_axis.items()},
+        "timing_tolerance_ms": tolerance_from_rates(timing, base),
+        # each side's reach (for the timing "-": the close command early, "+": late)
+        "position_reach_mm": {a: {k: reach for k, (reach, _) in side_reaches(r, base).items()}
+                              for a, r in by_axis.items()},
+        "timing_reach_ms": {k: reach for k, (reach, _) in side_reaches(timing, base).items()},
+        # a tolerance that held out to the largest offsets tried: the true one is larger
+        "at_least": {**{a: tolerance_is_lower_bound(r, base) for a, r in by_axis.items()},
+                     "timing": tolerance_is_lower_bound(timing, base)},
         "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},
         "errors": errors,  # tosses whose simulation raised (an "error" line in results/)
     }
@@ -142,6 +168,7 @@ def _plot(rates: dict[str, float], path: Path) -> None:
     ax2.set_xlabel("close command late by (ms)")
     ax2.legend(fontsize=8)
     for ax in (ax1, ax2):
+        ax.axhline(0.5 * rates["base"], color="0.5", ls="--", lw=0.8)  # the reach's rule: half the baseline's rate
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
     fig.suptitle("The hand's tolerance with a perfect prediction (5.3.1)")
