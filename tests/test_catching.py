@@ -186,6 +186,20 @@ def test_snatching_waits_at_the_catch_point_where_catching_moves_with_the_ball()
     assert late.mode == "out of reach" and np.linalg.norm(p_actual - late.log.p_catch) > 0.05
 
 
+def test_the_aims_offset_moves_the_snatching_hand_as_it_moves_the_catching_hand():
+    """``catch_offset_wam`` (the hand-tolerance experiment's aim offset, 5.3.1) shifts the target of
+    snatching's second-order filter (4.5.1) as it shifts the cubic's end."""
+
+    def desired_at_catch(off):
+        pol = replace(policy("snatch"), catch_offset_wam=off)
+        rec = simulate_catch(4, "snatch", record=False, policy_obj=pol)
+        t = np.array([a[0] for a in rec.log.arm])
+        return rec.log.arm[int(np.argmin(np.abs(t - rec.log.t_catch)))][1]
+
+    moved = desired_at_catch((0.0, 0.04, 0.0)) - desired_at_catch((0.0, 0.0, 0.0))
+    assert 0.02 < moved[1] <= 0.04 and abs(moved[0]) < 5e-3 and abs(moved[2]) < 5e-3  # the filter lags a little
+
+
 def test_same_seed_same_catch():
     a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
     assert a == b

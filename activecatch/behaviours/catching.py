@@ -741,7 +741,8 @@ class Catcher:
         elif self.phase in ("catching", "closing") and pol.path == "filter" and self._filter is not None \
                 and self._plan is not None:
             hand_ball = float(np.linalg.norm(self._p_d - self.fit.predict(t)[0]))
-            p_d, v_d, a_d = self._filter.update(t, self._plan.p_catch, self._plan.v_catch, hand_ball)
+            target = np.asarray(self._plan.p_catch) + np.asarray(pol.catch_offset_wam)  # as the cubic's end (_path_to)
+            p_d, v_d, a_d = self._filter.update(t, target, self._plan.v_catch, hand_ball)
         elif self._path is not None:
             p_d, v_d, a_d = self._planned(t)
             if t > self._path.t2:
