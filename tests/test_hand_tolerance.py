@@ -70,6 +70,7 @@ def test_the_run_derives_each_tolerance_from_its_settings_rates(tmp_path, monkey
     monkeypatch.setattr(ht, "TIME_OFFSETS_MS", (-5, 5))
     summary = ht.run(tmp_path, seed=0, tosses=1, workers=1, progress=False)
     assert summary["base_success_rate"] == 1.0  # the toss of the physics test above, aimed true
+    assert summary["base_too_low"] is False
     rates = summary["success_rate"]
     assert set(rates) == {"base", "x-40", "x+5", "y-40", "y+5", "z-40", "z+5", "dt-5", "dt+5"}
     for name, rate in rates.items():
@@ -87,3 +88,16 @@ def test_the_run_derives_each_tolerance_from_its_settings_rates(tmp_path, monkey
     assert summary["at_least"]["timing"] == ht.tolerance_is_lower_bound(timing, 1.0)
     assert summary["timing_reach_ms"] == {k: r for k, (r, _) in ht.side_reaches(timing, 1.0).items()}
     assert (tmp_path / "hand_tolerance.png").stat().st_size > 0
+
+
+def test_a_baseline_that_catches_too_little_is_said_to(tmp_path, monkeypatch):
+    def only_offsets_catch(seed, spec):  # a baseline of no catches: no tolerance can be read off it
+        return {"seed": seed, "setting": spec.split("|")[1], "caught": not spec.endswith("|base"),
+                "failure_mode": None, "sim_seconds": 1.0}
+
+    monkeypatch.setattr(ht, "tolerance_worker", only_offsets_catch)
+    monkeypatch.setattr(ht, "POSITION_OFFSETS_MM", (-5, 5))
+    monkeypatch.setattr(ht, "TIME_OFFSETS_MS", (-5, 5))
+    summary = ht.run(tmp_path, seed=0, tosses=2, workers=1, progress=False)
+    assert summary["base_success_rate"] == 0.0 and summary["base_too_low"] is True
+    assert summary["position_tolerance_mm"] == {"x": 0, "y": 0, "z": 0} and summary["timing_tolerance_ms"] == 0

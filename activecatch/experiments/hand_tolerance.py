@@ -20,10 +20,12 @@ as the zero-offset baseline. The reach of one side of an axis (or of the timing)
 is the largest offset out to which the success rate stays at or above half the
 baseline's; the tolerance is the smaller of the two sides' reaches. A side whose
 rate never falls below half within the offsets tried gives only a lower bound
-(``at_least`` in the summary). The offsets run to 40 mm and 30 ms, two to three
-times the thesis's figures, in steps of 5 mm and 5 ms out to 20 mm and 20 ms, so
-that the thesis's 12.7 mm lies between two of them and its 5 ms is one. The result says how forgiving
-the twin's hand and arm are; the thesis's figure is a best case of the real hand.
+(``at_least`` in the summary). A baseline that catches under half its tosses
+(``base_too_low``) leaves too few catches for any tolerance. The offsets run to
+40 mm and 30 ms, two to three times the thesis's figures, in steps of 5 mm and
+5 ms out to 20 mm and 20 ms, so that the thesis's 12.7 mm lies between two of
+them and its 5 ms is one. The result says how forgiving the twin's hand and arm
+are; the thesis's figure is a best case of the real hand.
 
 The tosses run on local processes or, with ``backend="ray"``, as Ray tasks
 (``campaign.run_tosses``); both give the same lines.
@@ -44,6 +46,9 @@ TIME_OFFSETS_MS = (-30, -20, -15, -10, -5, 5, 10, 15, 20, 30)
 AXES = ("x", "y", "z")
 THESIS_POSITION_MM = 12.7  # 5.3.1
 THESIS_TIME_MS = 5.0  # 5.3.1
+#: a baseline that catches less than this fraction leaves too few catches for a tolerance: half of it is a
+#: catch or two of 20, within the toss-to-toss scatter (snatching with the true flight catches 3 of 20)
+MIN_BASE_RATE = 0.5
 
 
 def setting_name(kind: str, value: float) -> str:
@@ -141,6 +146,8 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         "position_reach_mm": {a: {k: reach for k, (reach, _) in side_reaches(r, base).items()}
                               for a, r in by_axis.items()},
         "timing_reach_ms": {k: reach for k, (reach, _) in side_reaches(timing, base).items()},
+        # too few baseline catches for any tolerance to mean something (MIN_BASE_RATE)
+        "base_too_low": base < MIN_BASE_RATE,
         # a tolerance that held out to the largest offsets tried: the true one is larger
         "at_least": {**{a: tolerance_is_lower_bound(r, base) for a, r in by_axis.items()},
                      "timing": tolerance_is_lower_bound(timing, base)},
