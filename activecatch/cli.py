@@ -191,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the arm's loop at HZ instead of 200 Hz (arm-control only)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
+    exp.add_argument("--resume", action="store_true",
+                     help=f"go on from the lines a stopped run with the same options left in --out: run only the "
+                          f"tosses they lack ({TOSS_EXPERIMENTS}; refused if other code wrote them)")
     _add_backend_options(exp, f"the tosses ({TOSS_EXPERIMENTS})")
     return parser
 
@@ -288,6 +291,7 @@ def _run(args: argparse.Namespace) -> int:
             "--rendered": (args.rendered and {"rendered": True}, EXPERIMENTS[args.name][2]),
             "--cable-hz": (args.cable_hz is not None and {"cable_hz": args.cable_hz}, "cable_hz" in takes),
             "--arm-hz": (args.arm_hz is not None and {"arm_hz": args.arm_hz}, "arm_hz" in takes),
+            "--resume": (args.resume and {"resume": True}, "resume" in takes),
         }
         options = {}
         for flag, (keywords, accepted) in given.items():
@@ -295,8 +299,13 @@ def _run(args: argparse.Namespace) -> int:
                 if not accepted:
                     raise CliError(f"activecatch experiment: {args.name} has no {flag} option")
                 options.update(keywords)
+        from activecatch.experiments.campaign import ResumeError
+
         with _backend_errors(args):
-            summary = load(args.name).run(args.out, seed=args.seed, **options)
+            try:
+                summary = load(args.name).run(args.out, seed=args.seed, **options)
+            except ResumeError as err:
+                raise CliError(f"activecatch experiment: --resume: {err}") from None
         print(json.dumps(_headline(summary), indent=2, default=str))
         print(f"wrote {args.out}/summary.json and figures")
         if summary.get("errors"):

@@ -289,3 +289,21 @@ def test_the_toss_experiments_named_in_the_help_are_those_that_take_tosses():
 
     takes = {n for n in EXPERIMENTS if "tosses" in inspect.signature(load(n).run).parameters}
     assert set(TOSS_EXPERIMENTS.split(", ")) == takes
+    assert takes == {n for n in EXPERIMENTS if "resume" in inspect.signature(load(n).run).parameters}
+
+
+def test_an_experiment_resumes_what_a_stopped_run_left(tmp_path, capsys):
+    args = ["experiment", "estimation-budget", "--tosses", "1", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]
+    assert main(args) == 0
+    files = {m: tmp_path / m / "results.jsonl" for m in ("oracle", "true_positions", "eyes")}
+    whole = {m: f.read_bytes() for m, f in files.items()}
+    files["eyes"].write_bytes(whole["eyes"][:40])  # the last mode stopped while writing its one line
+    assert main(args + ["--resume"]) == 0
+    assert {m: f.read_bytes() for m, f in files.items()} == whole
+    capsys.readouterr()
+    assert main(args[:-2] + ["--policy", "thesis", "--out", str(tmp_path), "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("activecatch experiment: --resume:") and "another run" in err and "\n" not in err
+    assert {m: f.read_bytes() for m, f in files.items()} == whole  # refused before anything was written
+    assert main(["experiment", "calibrate", "--out", str(tmp_path / "c"), "--resume"]) == 2
+    assert "calibrate has no --resume option" in capsys.readouterr().err

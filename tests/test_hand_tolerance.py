@@ -92,7 +92,7 @@ def test_the_run_derives_each_tolerance_from_its_settings_rates(tmp_path, monkey
 
 def test_a_baseline_that_catches_too_little_is_said_to(tmp_path, monkeypatch):
     def only_offsets_catch(seed, spec):  # a baseline of no catches: no tolerance can be read off it
-        return {"seed": seed, "setting": spec.split("|")[1], "caught": not spec.endswith("|base"),
+        return {"seed": seed, "policy": spec, "setting": spec.split("|")[1], "caught": not spec.endswith("|base"),
                 "failure_mode": None, "sim_seconds": 1.0}
 
     monkeypatch.setattr(ht, "tolerance_worker", only_offsets_catch)

@@ -141,11 +141,14 @@ def _figure(summary: dict, by_setting: dict[str, list[dict]], out: Path) -> Path
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "thesis",
         progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        resume: bool = False,
         cable_hz: float | None = None, arm_hz: float | None = None) -> dict:
     """Every one of ``SETTINGS`` on the same ``tosses`` seeded tosses of ``policy`` (module
     docstring), on ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster),
     with the arm rigid or (``cable_hz``) with its cables as springs, and its loop at the
-    thesis's 200 Hz or at ``arm_hz``."""
+    thesis's 200 Hz or at ``arm_hz``.
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.experiments.catch import twin_config
 
@@ -159,7 +162,8 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         out.mkdir(parents=True, exist_ok=True)
         by_setting = {k: run_tosses(seeds, policy, workers, out / k / "results.jsonl",
                                     fn=partial(arm_control_worker, setting=k, cable_hz=cable_hz, arm_hz=arm_hz),
-                                    progress=progress, desc=k, backend=backend, ray_address=ray_address)
+                                    progress=progress, desc=k, backend=backend, ray_address=ray_address,
+                                    resume=resume)
                       for k in SETTINGS}
     # each setting also counted as the thesis counted its 53 of 75 (5.2)
     settings = {k: {**summarise_results(v), "repeatability": repeatability(v)} for k, v in by_setting.items()}

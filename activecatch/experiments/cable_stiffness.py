@@ -85,9 +85,12 @@ def _figure(summary: dict, out: Path) -> Path:
 
 
 def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, policy: str = "improved",
-        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        resume: bool = False) -> dict:
     """Every one of ``SWEPT`` at every one of ``CABLE_HZ`` on the same ``tosses`` seeded tosses
-    of ``policy`` (module docstring), on ``backend`` (``campaign.run_tosses``)."""
+    of ``policy`` (module docstring), on ``backend`` (``campaign.run_tosses``).
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     from activecatch.behaviours.catching import policy as get_policy
     from activecatch.experiments.catch import twin_config
 
@@ -104,7 +107,8 @@ def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, po
             c = cable_label(hz)
             lines[c] = {k: run_tosses(seeds, policy, workers, out / c / k / "results.jsonl",
                                       fn=partial(arm_control_worker, setting=k, cable_hz=hz), progress=progress,
-                                      desc=f"{c} {k}", backend=backend, ray_address=ray_address)
+                                      desc=f"{c} {k}", backend=backend, ray_address=ray_address,
+                                      resume=resume)
                         for k in SWEPT}
     rigid = cable_label(None)
     cables = {c: {"cable_hz": hz,

@@ -59,9 +59,12 @@ def _figure(summary: dict, out: Path) -> Path:
 
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "improved",
-        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        resume: bool = False) -> dict:
     """The three budgets on the same ``tosses`` seeded tosses (module docstring), on
-    ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster)."""
+    ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster).
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     from activecatch.behaviours.catching import policy as get_policy
 
     get_policy(policy)  # an unknown policy fails before any work
@@ -75,7 +78,8 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         for mode in MODES:
             results = run_tosses(seeds, policy, workers, out / mode / "results.jsonl",
                                  fn=partial(budget_worker, mode=mode), progress=progress, desc=mode,
-                                 backend=backend, ray_address=ray_address)
+                                 backend=backend, ray_address=ray_address,
+                                 resume=resume)
             modes[mode] = summarise_results(results)
     rate = {m: modes[m]["success_rate"] for m in MODES}
     summary = {

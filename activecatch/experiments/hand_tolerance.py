@@ -80,8 +80,8 @@ def tolerance_worker(seed: int, spec: str) -> dict:
 
     base_policy, setting = spec.split("|")
     rec = simulate_catch(seed, base_policy, record=False, oracle=True, policy_obj=_policy_for(setting, base_policy))
-    return {"seed": seed, "setting": setting, "caught": rec.caught, "failure_mode": rec.mode,
-            "sim_seconds": rec.sim_seconds}
+    return {"seed": seed, "policy": spec, "setting": setting, "caught": rec.caught, "failure_mode": rec.mode,
+            "sim_seconds": rec.sim_seconds}  # "policy" as run_tosses is given it, which a resumed run checks
 
 
 def side_reaches(rates: dict[float, float], base_rate: float) -> dict[str, tuple[float, bool]]:
@@ -116,10 +116,13 @@ def tolerance_is_lower_bound(rates: dict[float, float], base_rate: float) -> boo
 
 
 def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", workers: int = 2,
-        progress: bool = True, backend: str = "processes", ray_address: str | None = None) -> dict:
+        progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        resume: bool = False) -> dict:
     """Every setting on the same ``tosses`` seeded oracle tosses (module docstring), on
     ``backend`` (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
-    ``results/{setting}.jsonl``, ``summary.json`` and ``hand_tolerance.png``."""
+    ``results/{setting}.jsonl``, ``summary.json`` and ``hand_tolerance.png``.
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     seeds = toss_seeds(seed, tosses)
     out = Path(out_dir)
     settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
@@ -131,7 +134,8 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         out.mkdir(parents=True, exist_ok=True)
         for s in settings:
             res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
-                             progress=progress, desc=s, backend=backend, ray_address=ray_address)
+                             progress=progress, desc=s, backend=backend, ray_address=ray_address,
+                             resume=resume)
             rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
             errors += sum(r.get("failure_mode") == ERROR_MODE for r in res)
     base = rates["base"]

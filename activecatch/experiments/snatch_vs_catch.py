@@ -116,17 +116,20 @@ def _figure(by_policy: dict[str, list[dict]], out: Path) -> Path:
 
 
 def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bool = True,
-        backend: str = "processes", ray_address: str | None = None) -> dict:
+        backend: str = "processes", ray_address: str | None = None, resume: bool = False) -> dict:
     """Both policies on the same ``tosses`` seeded tosses, on ``backend``
     (``campaign.run_tosses``; ``ray_address``: the Ray cluster); writes
-    ``{snatch,thesis}/results.jsonl``, ``summary.json`` and ``snatch_vs_catch.png``."""
+    ``{snatch,thesis}/results.jsonl``, ``summary.json`` and ``snatch_vs_catch.png``.
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     seeds = toss_seeds(seed, tosses)
     out = Path(out_dir)
     # one Ray session for both policies, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
         by_policy = {pol: run_tosses(seeds, pol, workers, out / pol / "results.jsonl", fn=compare_worker,
-                                     progress=progress, desc=pol, backend=backend, ray_address=ray_address)
+                                     progress=progress, desc=pol, backend=backend, ray_address=ray_address,
+                                     resume=resume)
                      for pol in POLICIES}
     policies = {pol: _policy_summary(by_policy[pol]) for pol in POLICIES}
     summary = {

@@ -140,10 +140,13 @@ def _figure(summary: dict, out: Path) -> Path:
 
 def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, policy: str = "improved",
         progress: bool = True, backend: str = "processes", ray_address: str | None = None,
+        resume: bool = False,
         bands: tuple[str, ...] | None = None) -> dict:
     """Every band of ``bands`` (all of ``BANDS`` by default) in both ``MODES`` on the same
     ``tosses`` toss seeds (module docstring), on ``backend`` (``campaign.run_tosses``;
-    ``ray_address``: the Ray cluster)."""
+    ``ray_address``: the Ray cluster).
+    ``resume``: keep the lines a stopped run of the same settings left, and run only
+    the tosses they lack (``campaign.run_tosses``)."""
     from activecatch.behaviours.catching import policy as get_policy
 
     get_policy(policy)  # an unknown policy fails before any work
@@ -160,7 +163,8 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         for b in names:
             lines[b] = {m: run_tosses(seeds, policy, workers, out / b / m / "results.jsonl",
                                       fn=partial(toss_speed_worker, band=b, mode=m), progress=progress,
-                                      desc=f"{b} {m}", backend=backend, ray_address=ray_address)
+                                      desc=f"{b} {m}", backend=backend, ray_address=ray_address,
+                                      resume=resume)
                         for m in MODES}
     blocks = {b: {m: band_block(lines[b][m]) for m in MODES} for b in names}
     summary = {
