@@ -52,8 +52,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from activecatch.experiments.difficulty import difficulty, figure as difficulty_figure
 from activecatch.experiments import record
+from activecatch.experiments.difficulty import difficulty, figure as difficulty_figure
 from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 

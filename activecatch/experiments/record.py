@@ -6,7 +6,7 @@ block: this package's version, a digest of its source files and, when it runs fr
 a git clone, the commit and whether tracked files differ from it; Python's, MuJoCo's
 and NumPy's versions. A figure in a summary can so be traced to the code that made
 it. ``software_differences`` compares two blocks on what decides a result, so that a
-campaign resumed with other code (``campaign --resume``) is refused.
+run resumed with other code (``campaign --resume``, ``experiment --resume``) is refused.
 """
 
 from __future__ import annotations
