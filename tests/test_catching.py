@@ -200,6 +200,18 @@ def test_the_aims_offset_moves_the_snatching_hand_as_it_moves_the_catching_hand(
     assert 0.02 < moved[1] <= 0.04 and abs(moved[0]) < 5e-3 and abs(moved[2]) < 5e-3  # the filter lags a little
 
 
+def test_the_improved_eyes_look_again_where_both_cameras_lost_the_ball():
+    """Toss 2 of a thrower aiming 1.35-1.45 m out, sideways: both cameras lose the ball behind the
+    thrower in the back-swing, one sees it briefly and both then held where that sighting left them,
+    so the trigger never fired ("lost by the eyes"). Aimed at the last triangulated point instead,
+    they find it again: the trigger fires, and the toss, out of reach, is judged uncatchable."""
+    from activecatch.sim.thrower import ThrowerParams
+
+    wide = replace(ThrowerParams(), target_radius_range=(1.35, 1.45))
+    rec = simulate_catch(2, "improved", record=False, thrower=wide)
+    assert rec.log.t_trigger is not None and rec.mode == "judged uncatchable"
+
+
 def test_same_seed_same_catch():
     a, b = summarise(simulate_catch(4, "thesis", record=False)), summarise(simulate_catch(4, "thesis", record=False))
     assert a == b

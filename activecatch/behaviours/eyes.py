@@ -54,7 +54,9 @@ class EyeParams:
     gamma_scale: float = 1.0  # on top of feg_controllers.DEFAULT_GAMMA ("large gains during the catch")
     max_carry_s: float = 0.04  # longest interval one camera's measurement is carried (4.2.2)
     # re-acquire a camera that lost the object (e.g. behind the thrower) by aiming it
-    # along the other camera's line of sight at the last stereo range (not in the thesis)
+    # along the other camera's line of sight at the last stereo range; where both have lost
+    # it and no fitted path guides them, aim both at its last triangulated point, as the
+    # thesis's eyes hold where the stereo pair last saw it (not in the thesis)
     reacquire: bool = False
     reacquire_after_s: float = 0.05  # the lost camera has had no blob this long (3 fields)
     other_seen_within_s: float = 0.05  # while the other camera saw it this recently
@@ -133,6 +135,9 @@ class EyeSystem:
         self._last_p_feg: np.ndarray | None = None  # the latest triangulated object
         self._following = [False, False]
         self.reacquisitions = 0
+        self._relooking = False  # both cameras aimed at the last triangulated point (``_relook``)
+        self.relooks = 0
+        self._guided = False  # a fitted path feeds the trackers (set_path_prediction)
         self._hold: list[np.ndarray | None] = [None, None]
         self._path_memo: dict = {}  # joint-space path values of this tick (set_path_prediction)
         self.tracking = False
@@ -156,6 +161,7 @@ class EyeSystem:
         """Feed the fitted ball path (in FEG joint space, 4 joints) into both
         trackers' references with the given weight (4.2.2)."""
         memo = self._path_memo = {}
+        self._guided = fn is not None
         for k, cam in enumerate(self.cameras):
             if fn is None:
                 cam.tracker.set_path_prediction(None)
@@ -292,6 +298,18 @@ class EyeSystem:
         q0 = angles(t)
         return q0, (angles(t + h) - q0) / h
 
+    def _relook(self, t: float) -> list[np.ndarray] | None:
+        """Both cameras' angles to the last triangulated point where both have lost the object
+        (no blob for ``lost_after_s``) and no fitted path guides them; else None. Without
+        it each would hold where its own last, perhaps brief, sighting left it, and a ball that
+        stays out of view there (hidden by the thrower in the back-swing) is lost for good."""
+        if self._last_p_feg is None or self._guided:
+            return None
+        if any(c.last_seen is not None and t - c.last_seen <= self.params.lost_after_s for c in self.cameras):
+            return None
+        return [np.array(gimbal.angles_of_direction(
+            self._last_p_feg - gimbal.rotation_center(c.index, self.half_baseline))) for c in self.cameras]
+
     def update(self, t: float) -> None:
         """The 400 Hz eye-control block."""
         self._path_memo.clear()
@@ -304,9 +322,18 @@ class EyeSystem:
             self._handle(packet, t)
         # the set point is held for one 400 Hz period: aim it at the period's middle
         mid_period = 0.5 / self.eye_hz
+        relook = self._relook(t) if self.params.reacquire and self.tracking else None
+        if relook is not None and not self._relooking:
+            self.relooks += 1
+            for cam in self.cameras:
+                cam.tracker.reset()  # the next blob starts a fresh track
+        self._relooking = relook is not None
         for k, (cam, s) in enumerate(zip(self.cameras, states)):
             follow = None
-            if self.params.reacquire and self.tracking:
+            if relook is not None:
+                follow = relook[k], np.zeros(2)
+                self._following[k] = False  # (a follow after the relook starts afresh)
+            elif self.params.reacquire and self.tracking:
                 other = self.cameras[1 - k]
                 lost = cam.last_seen is None or t - cam.last_seen > self.params.reacquire_after_s
                 good = other.last_seen is not None and t - other.last_seen <= self.params.other_seen_within_s
