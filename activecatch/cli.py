@@ -111,15 +111,18 @@ def _backend_options(args: argparse.Namespace) -> dict:
 
 
 @contextmanager
-def _backend_errors(args: argparse.Namespace):
-    """A backend that cannot run here (Ray not installed, no cluster at the address) as a
-    ``CliError``: the runs join it before writing anything, so there is nothing to clean up."""
-    from activecatch.experiments.campaign import BackendError
+def _run_errors(args: argparse.Namespace):
+    """A backend that cannot run here (Ray not installed, no cluster at the address), or
+    results that ``--resume`` cannot go on from, as a ``CliError``: the runs find both
+    before writing anything, so there is nothing to clean up."""
+    from activecatch.experiments.campaign import BackendError, ResumeError
 
     try:
         yield
     except BackendError as err:
         raise CliError(f"activecatch {args.command}: {err}") from None
+    except ResumeError as err:
+        raise CliError(f"activecatch {args.command}: --resume: {err}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -242,15 +245,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "game":
         return _game(args)
     if args.command == "campaign":
-        from activecatch.experiments.campaign import ResumeError, run_campaign
+        from activecatch.experiments.campaign import run_campaign
 
         backend = _backend_options(args)
-        with _backend_errors(args):
-            try:
-                summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
-                                       resume=args.resume, **backend)
-            except ResumeError as err:
-                raise CliError(f"activecatch campaign: --resume: {err}") from None
+        with _run_errors(args):
+            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
+                                   resume=args.resume, **backend)
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "misses_by_contact",
             "longest_catch_run",
@@ -299,13 +299,8 @@ def _run(args: argparse.Namespace) -> int:
                 if not accepted:
                     raise CliError(f"activecatch experiment: {args.name} has no {flag} option")
                 options.update(keywords)
-        from activecatch.experiments.campaign import ResumeError
-
-        with _backend_errors(args):
-            try:
-                summary = load(args.name).run(args.out, seed=args.seed, **options)
-            except ResumeError as err:
-                raise CliError(f"activecatch experiment: --resume: {err}") from None
+        with _run_errors(args):
+            summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))
         print(f"wrote {args.out}/summary.json and figures")
         if summary.get("errors"):
