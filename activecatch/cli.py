@@ -302,6 +302,9 @@ def _run(args: argparse.Namespace) -> int:
         with _run_errors(args):
             summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))
+        if summary.get("resumed"):
+            print(f"kept {summary['resumed']} of the {summary['result_lines']} toss lines from the earlier run, "
+                  f"ran {summary['result_lines'] - summary['resumed']}")
         print(f"wrote {args.out}/summary.json and figures")
         if summary.get("errors"):
             print(f"activecatch experiment: {summary['errors']} tosses raised; see 'error' in the results "

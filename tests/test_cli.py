@@ -298,9 +298,12 @@ def test_an_experiment_resumes_what_a_stopped_run_left(tmp_path, capsys):
     files = {m: tmp_path / m / "results.jsonl" for m in ("oracle", "true_positions", "eyes")}
     whole = {m: f.read_bytes() for m, f in files.items()}
     files["eyes"].write_bytes(whole["eyes"][:40])  # the last mode stopped while writing its one line
+    capsys.readouterr()
     assert main(args + ["--resume"]) == 0
     assert {m: f.read_bytes() for m, f in files.items()} == whole
-    capsys.readouterr()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert (summary["resumed"], summary["result_lines"]) == (2, 3)  # the cut line ran again
+    assert "kept 2 of the 3 toss lines from the earlier run, ran 1" in capsys.readouterr().out
     assert main(args[:-2] + ["--policy", "thesis", "--out", str(tmp_path), "--resume"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("activecatch experiment: --resume:") and "another run" in err and "\n" not in err

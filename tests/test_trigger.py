@@ -86,7 +86,7 @@ def underhand_toss(
             u = (s - t0_fwd) / t_fwd
             # Hermite: phi(0)=back, phi'(0)=0, phi(1)=release, phi'(1)=omega*t_fwd
             m1 = omega_release * t_fwd
-            h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+            h00, h01, h11 = 2 * u**3 - 3 * u**2 + 1, -2 * u**3 + 3 * u**2, u**3 - u**2  # h10 multiplies phi'(0) = 0
             d00, d01, d11 = 6 * u**2 - 6 * u, -6 * u**2 + 6 * u, 3 * u**2 - 2 * u
             return phi_back * h00 + phi_release * h01 + m1 * h11, (phi_back * d00 + phi_release * d01 + m1 * d11) / t_fwd
         s2 = min(s - t_rel_local, follow_through)

@@ -58,8 +58,8 @@ from matplotlib.figure import Figure
 
 from activecatch.control.wam_controllers import CATCH_GAIN_SCALE
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
-from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, rate_bars, run_tosses,
-                                              summarise_results, toss_seeds)
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, rate_bars, resume_counts,
+                                              run_tosses, summarise_results, toss_seeds)
 from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
@@ -190,5 +190,6 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, by_setting, out))
+    summary.update(resume_counts(by_setting.values()))
     write_summary(out, summary)
     return summary

@@ -29,8 +29,8 @@ from matplotlib.ticker import NullFormatter, ScalarFormatter
 
 from activecatch.experiments.arm_control import LABELS, arm_control_worker
 from activecatch.experiments.arm_tracking import THESIS_ERROR, VITAL_WINDOW
-from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, run_tosses,
-                                              summarise_results, toss_seeds)
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, paired, resume_counts,
+                                              run_tosses, summarise_results, toss_seeds)
 from activecatch.experiments.record import write_summary
 
 #: the cables' locked-rotor frequencies swept (Hz; None: the rigid arm, the twin's default)
@@ -131,6 +131,7 @@ def run(out_dir, seed: int = 0, tosses: int = 30, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
+    summary.update(resume_counts(run for by_setting in lines.values() for run in by_setting.values()))
     write_summary(out, summary)
     return summary
 

@@ -560,6 +560,13 @@ def summarise_results(results: list[dict]) -> dict:
     }
 
 
+def resume_counts(runs) -> dict:
+    """What an experiment's ``resume`` kept: ``resumed``, the lines of its runs
+    (``ResultLines``, one a setting) that an earlier run had left, of ``result_lines`` in all."""
+    runs = list(runs)
+    return {"resumed": sum(r.resumed for r in runs), "result_lines": sum(len(r) for r in runs)}
+
+
 def paired(reference: list[dict], other: list[dict]) -> dict:
     """Toss-by-toss comparison of two runs of the same seeds: how many both caught,
     only one of them, neither; and the exact two-sided McNemar p-value (a binomial

@@ -31,8 +31,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, run_tosses, summarise_results,
-                                              toss_seeds)
+from activecatch.experiments.campaign import (TOSS_SEED_RULE, backend_session, rate_bars, resume_counts, run_tosses,
+                                              summarise_results, toss_seeds)
 from activecatch.experiments.record import write_summary
 
 MODES = ("oracle", "true_positions", "eyes")
@@ -71,7 +71,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
     seeds = toss_seeds(seed, tosses)
     workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     out = Path(out_dir)
-    modes = {}
+    modes, runs = {}, []
     # one Ray session for the three runs, joined before anything is written
     with backend_session(backend, workers, ray_address):
         out.mkdir(parents=True, exist_ok=True)
@@ -81,6 +81,7 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
                                  backend=backend, ray_address=ray_address,
                                  resume=resume)
             modes[mode] = summarise_results(results)
+            runs.append(results)
     rate = {m: modes[m]["success_rate"] for m in MODES}
     summary = {
         "experiment": "estimation-budget",
@@ -96,5 +97,6 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
+    summary.update(resume_counts(runs))
     write_summary(out, summary)
     return summary

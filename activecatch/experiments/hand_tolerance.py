@@ -38,7 +38,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import ERROR_MODE, backend_session, run_tosses, toss_seeds
+from activecatch.experiments.campaign import ERROR_MODE, backend_session, resume_counts, run_tosses, toss_seeds
 from activecatch.experiments.record import write_summary
 
 POSITION_OFFSETS_MM = (-40, -30, -20, -15, -10, -5, 5, 10, 15, 20, 30, 40)
@@ -128,6 +128,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
     settings = ["base"] + [setting_name(a, v) for a in AXES for v in POSITION_OFFSETS_MM] \
         + [setting_name("dt", v) for v in TIME_OFFSETS_MS]
     rates: dict[str, float] = {}
+    runs = []
     errors = 0
     # one Ray session for all the runs, joined before anything is written
     with backend_session(backend, workers, ray_address):
@@ -136,6 +137,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
             res = run_tosses(seeds, f"{policy}|{s}", workers, out / "results" / f"{s}.jsonl", fn=tolerance_worker,
                              progress=progress, desc=s, backend=backend, ray_address=ray_address,
                              resume=resume)
+            runs.append(res)
             rates[s] = sum(bool(r["caught"]) for r in res) / len(res)
             errors += sum(r.get("failure_mode") == ERROR_MODE for r in res)
     base = rates["base"]
@@ -158,6 +160,7 @@ def run(out_dir, seed: int = 0, tosses: int = 20, policy: str = "improved", work
         "thesis": {"position_mm": THESIS_POSITION_MM, "timing_ms": THESIS_TIME_MS},
         "errors": errors,  # tosses whose simulation raised (an "error" line in results/)
     }
+    summary.update(resume_counts(runs))
     write_summary(out, summary)
     _plot(rates, out / "hand_tolerance.png")
     return summary

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from activecatch.experiments.campaign import backend_session, run_tosses, summarise_results, toss_seeds
+from activecatch.experiments.campaign import backend_session, resume_counts, run_tosses, summarise_results, toss_seeds
 from activecatch.experiments.record import write_summary
 from activecatch.experiments.repeatability import repeatability
 
@@ -148,5 +148,6 @@ def run(out_dir, seed: int = 0, tosses: int = 20, workers: int = 1, progress: bo
                              "tolerance": "~1/2 in, < 5 ms (5.3.1)"},
     }
     summary["figure"] = str(_figure(by_policy, out))
+    summary.update(resume_counts(by_policy.values()))
     write_summary(out, summary)
     return summary

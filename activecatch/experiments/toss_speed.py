@@ -51,7 +51,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from activecatch.experiments.campaign import (ERROR_MODE, TOSS_SEED_RULE, backend_session, paired, rate_bars,
-                                              run_tosses, summarise_results, toss_seeds)
+                                              resume_counts, run_tosses, summarise_results, toss_seeds)
 from activecatch.experiments.record import write_summary
 from activecatch.sim.thrower import ThrowerParams
 
@@ -188,5 +188,6 @@ def run(out_dir, seed: int = 0, tosses: int = 40, workers: int | None = None, po
         "toss_seeds": TOSS_SEED_RULE,
     }
     summary["figure"] = str(_figure(summary, out))
+    summary.update(resume_counts(run for by_mode in lines.values() for run in by_mode.values()))
     write_summary(out, summary)
     return summary
