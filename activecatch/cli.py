@@ -7,6 +7,7 @@ get a one-line error on stderr and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -226,8 +227,26 @@ def _out_errors(args: argparse.Namespace):
 def _main(argv: list[str] | None) -> int:
     """``main`` but for the one-line error: a user error raises ``CliError``."""
     args = build_parser().parse_args(argv)
-    with _out_errors(args):
+    with _out_errors(args), _render_errors(args):
         return _run(args)
+
+
+@contextmanager
+def _render_errors(args: argparse.Namespace):
+    """An OpenGL back end that MuJoCo does not know (``MUJOCO_GL``: MuJoCo refuses it on import) or
+    that cannot start here (``sim.render.RenderError``, before the first simulated step) as a ``CliError``."""
+    try:
+        importlib.import_module("mujoco")  # every command needs it; a bad MUJOCO_GL fails here
+    except RuntimeError as err:
+        if "MUJOCO_GL" not in str(err):
+            raise
+        raise CliError(f"activecatch {args.command}: {err} (egl, or osmesa for the software fallback)") from None
+    from activecatch.sim.render import RenderError
+
+    try:
+        yield
+    except RenderError as err:
+        raise CliError(f"activecatch {args.command}: {err}") from None
 
 
 def _run(args: argparse.Namespace) -> int:

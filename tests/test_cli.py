@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import pytest
 
@@ -65,6 +66,31 @@ def test_bad_input_exits_2_with_one_line(args):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_a_rendering_back_end_mujoco_does_not_know_exits_2_with_one_line(tmp_path):
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    proc = subprocess.run([sys.executable, "-m", "activecatch.cli", "toss", "--no-video", "--out", str(tmp_path / "t")],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()] and "MUJOCO_GL" in proc.stderr
+    assert not (tmp_path / "t" / "summary.json").exists()
+
+
+def test_a_rendering_back_end_that_cannot_start_exits_2_with_one_line(tmp_path, monkeypatch, capsys):
+    import mujoco
+
+    def no_context(*args, **kwargs):
+        warnings.warn("the display is missing")  # as glfw warns before it fails
+        raise mujoco.FatalError("an OpenGL platform library has not been loaded into this process")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    assert main(["toss", "--seed", "1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("activecatch toss: cannot render headless with MUJOCO_GL=") and "\n" not in err
+    assert "OpenGL platform library" in err and "--no-video" in err
+    assert not (tmp_path / "summary.json").exists()  # it fails before the toss runs
+    assert main(["toss", "--seed", "1", "--no-video", "--out", str(tmp_path)]) == 0  # which needs no renderer
 
 
 @pytest.mark.parametrize("name", ["snatch-vs-catch", "hand-tolerance", "estimation-budget", "arm-control", "toss-speed",

@@ -8,6 +8,8 @@ milliseconds, which is why campaigns use the fast geometric camera path.
 
 from __future__ import annotations
 
+import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +17,27 @@ import mujoco
 import numpy as np
 
 from activecatch.config import DEFAULT, CameraModel
+
+
+class RenderError(RuntimeError):
+    """MuJoCo's headless OpenGL cannot start here: no EGL or OSMesa library, or none that works."""
+
+
+def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """``mujoco.Renderer``, with a failure of the OpenGL back end as a ``RenderError`` that says what to do."""
+    # a back end that cannot start (glfw with no display) warns before it fails: the error says it all
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        try:
+            renderer = mujoco.Renderer(model, height, width)
+        except (ImportError, OSError, RuntimeError, mujoco.FatalError) as err:
+            why = (str(err).strip().splitlines() or [type(err).__name__])[0]
+            raise RenderError(f"cannot render headless with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} ({why}); "
+                              "./activecatch.sh's set-up installs the EGL and OSMesa libraries, MUJOCO_GL=osmesa is "
+                              "the software fallback, and --no-video runs without rendering") from err
+    for w in said:  # a renderer that started: its warnings, if any, as they were
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return renderer
 
 
 @dataclass(frozen=True)
@@ -32,7 +55,7 @@ class FegCameras:
     def __init__(self, model: mujoco.MjModel, camera_ids, camera_model: CameraModel = DEFAULT.camera):
         self._model = model
         self._ids = tuple(int(i) for i in camera_ids)
-        self._renderer = mujoco.Renderer(model, camera_model.height, camera_model.width)
+        self._renderer = _renderer(model, camera_model.height, camera_model.width)
 
     def capture(self, data: mujoco.MjData) -> tuple[Frame, Frame]:
         frames = []
@@ -66,7 +89,7 @@ class VideoRecorder:
 
         self.fps = fps
         self._model = model
-        self._overview = mujoco.Renderer(model, height, width)
+        self._overview = _renderer(model, height, width)
         self._cam = overview_camera
         self._width, self._height = width, height
         self._writer = imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=16)
