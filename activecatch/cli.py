@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
 import math
 import os
@@ -227,8 +228,24 @@ def _out_errors(args: argparse.Namespace):
 def _main(argv: list[str] | None) -> int:
     """``main`` but for the one-line error: a user error raises ``CliError``."""
     args = build_parser().parse_args(argv)
-    with _out_errors(args), _render_errors(args):
-        return _run(args)
+    try:
+        with _out_errors(args), _render_errors(args):
+            return _run(args)
+    except KeyboardInterrupt:  # Ctrl-C: one line, and how to go on where that can be done
+        print(_stopped(args), file=sys.stderr)
+        return 130
+
+
+def _stopped(args: argparse.Namespace) -> str:
+    """What a run stopped by Ctrl-C says: the lines it wrote stay, and ``--resume`` goes on from them."""
+    from activecatch.experiments import load
+
+    said = f"activecatch {args.command}: stopped"
+    resumable = args.command == "campaign" or (
+        args.command == "experiment" and "resume" in inspect.signature(load(args.name).run).parameters)
+    if resumable:
+        said += f"; the tosses done are kept under {args.out}, and the same command with --resume goes on from them"
+    return said
 
 
 @contextmanager
@@ -293,8 +310,6 @@ def _run(args: argparse.Namespace) -> int:
             return 1
         return 0
     if args.command == "experiment":
-        import inspect
-
         from activecatch.experiments import EXPERIMENTS, load
 
         takes = inspect.signature(load(args.name).run).parameters

@@ -2,7 +2,9 @@
 
 import functools
 import json
+import os
 import re
+import signal
 
 import numpy as np
 import pytest
@@ -481,3 +483,49 @@ def test_a_listening_service_that_is_not_ray_is_refused(reply):
         done.set()
         thread.join(5.0)
         server.close()
+
+
+def _gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return True
+
+
+def _wait_until(done, limit_s: float = 60.0) -> bool:
+    """Poll ``done()`` until it holds or ``limit_s`` of wall time pass (a bound on a hang, not a timing test)."""
+    import time
+
+    end = time.monotonic() + limit_s
+    while not done():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def test_a_pool_worker_ends_once_its_driver_is_gone():
+    import subprocess
+    import sys
+
+    # a driver that starts a pool worker (busy for a minute) and is then killed, leaving it an orphan
+    driver = subprocess.Popen([sys.executable, "-c", (
+        "import os, sys, time\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from multiprocessing import get_context\n"
+        "from activecatch.experiments.campaign import init_pool_worker\n"
+        "pool = ProcessPoolExecutor(1, mp_context=get_context('spawn'), initializer=init_pool_worker,"
+        " initargs=(os.getpid(),))\n"
+        "print(pool.submit(os.getpid).result(timeout=60), flush=True)\n"
+        "pool.submit(time.sleep, 300)\n"
+        "time.sleep(60)\n")], stdout=subprocess.PIPE, text=True)
+    worker = int(driver.stdout.readline())
+    assert not _gone(worker)
+    driver.kill()
+    driver.wait()
+    try:
+        assert _wait_until(lambda: _gone(worker), 30.0), "the orphaned worker is still running"
+    finally:
+        if not _gone(worker):
+            os.kill(worker, signal.SIGKILL)

@@ -336,3 +336,30 @@ def test_an_experiment_resumes_what_a_stopped_run_left(tmp_path, capsys):
     assert {m: f.read_bytes() for m, f in files.items()} == whole  # refused before anything was written
     assert main(["experiment", "calibrate", "--out", str(tmp_path / "c"), "--resume"]) == 2
     assert "calibrate has no --resume option" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
+    import signal
+    import time
+
+    out = tmp_path / "c"
+    args = ["campaign", "--tosses", "40", "--seed", "4", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "activecatch.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = out / "results.jsonl"
+    end = time.monotonic() + 120.0  # a bound on a hang, not a timing test
+    while not (lines.exists() and lines.read_bytes().count(b"\n") >= 1) and time.monotonic() < end:
+        time.sleep(0.02)
+    workers = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: every process of the group
+    _, err = proc.communicate(timeout=120)
+    said = [line for line in err.replace("\r", "\n").splitlines() if line.strip() and not line.startswith("thesis:")]
+    assert proc.returncode == 130 and len(said) == 1, err
+    assert said[0].startswith("activecatch campaign: stopped") and "--resume" in said[0]
+    assert not [w for w in workers if os.path.exists(f"/proc/{w}")
+                and open(f"/proc/{w}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"]  # the pool is shut down
+    kept = lines.read_bytes().count(b"\n")
+    assert 1 <= kept < 40
+    assert main(args + ["--resume"]) == 0
+    assert f"kept {kept} tosses of the earlier run" in capsys.readouterr().out
+    assert lines.read_bytes().count(b"\n") == 40

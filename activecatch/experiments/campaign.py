@@ -39,8 +39,10 @@ import functools
 import json
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -151,8 +153,24 @@ def check_policy(policy: str) -> str:
 
 # ----------------------------------------------------------------- workers
 def init_worker() -> None:
-    """Worker start-up: headless rendering before anything imports MuJoCo."""
-    os.environ["MUJOCO_GL"] = "egl"
+    """Worker start-up: headless rendering before anything imports MuJoCo (the driver's choice
+    of back end, if it made one)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def init_pool_worker(driver_pid: int) -> None:
+    """``init_worker`` for a local process pool's worker, which also leaves Ctrl-C to the driver
+    (a terminal sends it to every process; the driver stops the pool) and ends once the driver
+    is gone (killed), instead of waiting for work that will never come."""
+    init_worker()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_end_with, args=(driver_pid,), name="end-with-driver", daemon=True).start()
+
+
+def _end_with(driver_pid: int, poll_s: float = 1.0) -> None:
+    while os.getppid() == driver_pid:  # an orphan's parent becomes another process
+        time.sleep(poll_s)
+    os._exit(1)
 
 
 def catch_worker(seed: int, policy: str) -> dict:
@@ -484,13 +502,17 @@ def _run_and_write(seeds, policy, workers, results_path: Path, fn, progress, des
             else:
                 ctx = get_context("spawn")
                 with ProcessPoolExecutor(max_workers=min(workers, left), mp_context=ctx,
-                                         initializer=init_worker) as pool:
+                                         initializer=init_pool_worker, initargs=(os.getpid(),)) as pool:
                     # two a worker in flight: no worker waits for its next toss
                     finished = _as_finished(lambda job: pool.submit(_run_one, fn, *job, policy),
                                             lambda futs: wait(futs, return_when=FIRST_COMPLETED),
                                             Future.result, todo, 2 * workers)
-                    for res in finished:  # a dead worker (BrokenProcessPool) raises here, lines kept
-                        keep(res)
+                    try:
+                        for res in finished:  # a dead worker (BrokenProcessPool) raises here, lines kept
+                            keep(res)
+                    except KeyboardInterrupt:  # stopped: the tosses not begun are dropped, not waited for
+                        pool.shutdown(wait=True, cancel_futures=True)
+                        raise
     finally:
         bar.close()
     # the lines again in index order, copied byte for byte
