@@ -161,10 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=_positive_int, default=1,
                       help="worker processes, or tosses in flight on Ray (positive integer)")
     camp.add_argument("--out", type=_out_dir, required=True, help="output folder")
-    camp.add_argument("--resume", action="store_true",
-                      help="go on from the lines a stopped run of the same campaign (--seed, --policy) left in "
-                           "--out's results.jsonl: run only the tosses it lacks (refused if other code wrote them: "
-                           "results.software.json)")
+    again = camp.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="go on from the lines a stopped run of the same campaign (--seed, --policy) left in "
+                            "--out's results.jsonl: run only the tosses it lacks (refused if other code wrote them: "
+                            "results.software.json)")
+    again.add_argument("--overwrite", action="store_true",
+                       help="start afresh where --out holds an earlier run's lines (without it, or --resume, the "
+                            "run is refused: lines are not written over by mistake)")
     _add_backend_options(camp, "the tosses")
 
     game = sub.add_parser("game", help="the game of catch (4.8, Fig. 4-7): N rounds of catch, floor pick-up, toss back")
@@ -196,9 +200,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the arm's loop at HZ instead of 200 Hz (arm-control only)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
-    exp.add_argument("--resume", action="store_true",
-                     help=f"go on from the lines a stopped run with the same options left in --out: run only the "
-                          f"tosses they lack ({TOSS_EXPERIMENTS}; refused if other code wrote them)")
+    again = exp.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help=f"go on from the lines a stopped run with the same options left in --out: run only the "
+                            f"tosses they lack ({TOSS_EXPERIMENTS}; refused if other code wrote them)")
+    again.add_argument("--overwrite", action="store_true",
+                       help=f"start afresh where --out holds an earlier run's toss lines ({TOSS_EXPERIMENTS}; "
+                            f"without it, or --resume, the run is refused)")
     _add_backend_options(exp, f"the tosses ({TOSS_EXPERIMENTS})")
     return parser
 
@@ -234,6 +242,19 @@ def _main(argv: list[str] | None) -> int:
     except KeyboardInterrupt:  # Ctrl-C: one line, and how to go on where that can be done
         print(_stopped(args), file=sys.stderr)
         return 130
+
+
+def _keep_earlier_lines(args: argparse.Namespace) -> None:
+    """Refuse a run that would write over the toss lines an earlier run left in ``--out`` (a long
+    campaign stopped part way, and the same command given again without ``--resume``), unless
+    ``--resume`` goes on from them or ``--overwrite`` says to start afresh."""
+    out = Path(args.out)
+    if args.resume or args.overwrite or not out.is_dir():
+        return
+    earlier = next((f for f in sorted(out.rglob("*.jsonl")) if f.is_file() and f.stat().st_size > 0), None)
+    if earlier is not None:
+        raise CliError(f"activecatch {args.command}: {str(earlier)!r} holds the toss lines of an earlier run: "
+                       f"--resume goes on from them, --overwrite starts afresh")
 
 
 def _stopped(args: argparse.Namespace) -> str:
@@ -284,6 +305,7 @@ def _run(args: argparse.Namespace) -> int:
         from activecatch.experiments.campaign import run_campaign
 
         backend = _backend_options(args)
+        _keep_earlier_lines(args)
         with _run_errors(args):
             summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
                                    resume=args.resume, **backend)
@@ -333,6 +355,10 @@ def _run(args: argparse.Namespace) -> int:
                 if not accepted:
                     raise CliError(f"activecatch experiment: {args.name} has no {flag} option")
                 options.update(keywords)
+        if "resume" in takes:  # the toss experiments
+            _keep_earlier_lines(args)
+        elif args.overwrite:
+            raise CliError(f"activecatch experiment: {args.name} has no --overwrite option")
         with _run_errors(args):
             summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))

@@ -1,6 +1,7 @@
 """Test-wide settings: headless rendering before anything imports MuJoCo; fixtures shared by modules."""
 
 import os
+import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -52,3 +53,22 @@ def catch_spy(monkeypatch):
 
     monkeypatch.setattr(catch, "simulate_catch", spy)
     return seen
+
+
+def gone(pid: int) -> bool:
+    """Whether process ``pid`` has ended (gone, or a zombie not yet reaped)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has ended
+    except FileNotFoundError:
+        return True
+
+
+def wait_until(done, limit_s: float = 60.0) -> bool:
+    """Poll ``done()`` until it holds or ``limit_s`` of wall time pass (a bound on a hang, not a timing test)."""
+    end = time.monotonic() + limit_s
+    while not done():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.05)
+    return True

@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from activecatch.experiments import campaign, record
+from conftest import gone, wait_until
 from activecatch.experiments.campaign import catch_worker, longest_run, run_campaign, toss_seed, wilson_interval
 from activecatch.experiments.catch import MISS_MODES
 from activecatch.experiments.difficulty import difficulty
@@ -485,27 +486,7 @@ def test_a_listening_service_that_is_not_ray_is_refused(reply):
         server.close()
 
 
-def _gone(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has ended
-    except FileNotFoundError:
-        return True
-
-
-def _wait_until(done, limit_s: float = 60.0) -> bool:
-    """Poll ``done()`` until it holds or ``limit_s`` of wall time pass (a bound on a hang, not a timing test)."""
-    import time
-
-    end = time.monotonic() + limit_s
-    while not done():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.05)
-    return True
-
-
-def test_a_pool_worker_ends_once_its_driver_is_gone():
+def test_a_pool_worker_ends_once_its_driver_isgone():
     import subprocess
     import sys
 
@@ -521,11 +502,11 @@ def test_a_pool_worker_ends_once_its_driver_is_gone():
         "pool.submit(time.sleep, 300)\n"
         "time.sleep(60)\n")], stdout=subprocess.PIPE, text=True)
     worker = int(driver.stdout.readline())
-    assert not _gone(worker)
+    assert not gone(worker)
     driver.kill()
     driver.wait()
     try:
-        assert _wait_until(lambda: _gone(worker), 30.0), "the orphaned worker is still running"
+        assert wait_until(lambda: gone(worker), 30.0), "the orphaned worker is still running"
     finally:
-        if not _gone(worker):
+        if not gone(worker):
             os.kill(worker, signal.SIGKILL)

@@ -10,7 +10,7 @@ import warnings
 import pytest
 
 from activecatch.cli import main
-from conftest import SpyStop
+from conftest import SpyStop, gone, wait_until
 
 
 def run_cli(*args):
@@ -60,6 +60,8 @@ def run_cli(*args):
     ["experiment", "toss-speed", "--out", "/tmp/x", "--arm-hz", "400"],
     ["campaign", "--tosses", "1", "--out", ""],  # not the working folder
     ["toss", "--out", " "],
+    ["experiment", "calibrate", "--out", "/tmp/x", "--overwrite"],
+    ["campaign", "--out", "/tmp/x", "--resume", "--overwrite"],
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -309,6 +311,23 @@ def test_campaign_resume(tmp_path, capsys):
     assert (tmp_path / "results.jsonl").read_bytes() == lines  # refused before anything was written
 
 
+def test_a_run_does_not_write_over_earlier_lines_unless_told(tmp_path, capsys):
+    args = ["campaign", "--tosses", "1", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]
+    assert main(args) == 0
+    lines = (tmp_path / "results.jsonl").read_bytes()
+    summary = (tmp_path / "summary.json").read_bytes()
+    capsys.readouterr()
+    other = ["campaign", "--tosses", "1", "--seed", "6", "--workers", "1", "--out", str(tmp_path)]
+    assert main(other) == 2  # the same folder again, without --resume: refused
+    err = capsys.readouterr().err.strip()
+    assert "holds the toss lines of an earlier run" in err and "--overwrite" in err and "\n" not in err
+    assert (tmp_path / "results.jsonl").read_bytes() == lines and (tmp_path / "summary.json").read_bytes() == summary
+    assert main(other + ["--overwrite"]) == 0  # told: the other campaign's line replaces it
+    assert json.loads((tmp_path / "results.jsonl").read_text())["toss_seed"] != json.loads(lines)["toss_seed"]
+    assert main(args + ["--resume", "--overwrite"]) == 2
+    assert "not allowed with argument --resume" in capsys.readouterr().err
+
+
 def test_the_toss_experiments_named_in_the_help_are_those_that_take_tosses():
     from activecatch.cli import TOSS_EXPERIMENTS
     from activecatch.experiments import EXPERIMENTS, load
@@ -356,8 +375,7 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     said = [line for line in err.replace("\r", "\n").splitlines() if line.strip() and not line.startswith("thesis:")]
     assert proc.returncode == 130 and len(said) == 1, err
     assert said[0].startswith("activecatch campaign: stopped") and "--resume" in said[0]
-    assert not [w for w in workers if os.path.exists(f"/proc/{w}")
-                and open(f"/proc/{w}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"]  # the pool is shut down
+    assert wait_until(lambda: all(gone(int(w)) for w in workers)), "a process of the run was left behind"
     kept = lines.read_bytes().count(b"\n")
     assert 1 <= kept < 40
     assert main(args + ["--resume"]) == 0
