@@ -257,14 +257,18 @@ def _keep_earlier_lines(args: argparse.Namespace) -> None:
                        f"--resume goes on from them, --overwrite starts afresh")
 
 
-def _stopped(args: argparse.Namespace) -> str:
-    """What a run stopped by Ctrl-C says: the lines it wrote stay, and ``--resume`` goes on from them."""
+def _resumable(args: argparse.Namespace) -> bool:
+    """Whether the command writes toss lines that ``--resume`` can go on from (campaigns, toss experiments)."""
     from activecatch.experiments import load
 
-    said = f"activecatch {args.command}: stopped"
-    resumable = args.command == "campaign" or (
+    return args.command == "campaign" or (
         args.command == "experiment" and "resume" in inspect.signature(load(args.name).run).parameters)
-    if resumable:
+
+
+def _stopped(args: argparse.Namespace) -> str:
+    """What a run stopped by Ctrl-C says: the lines it wrote stay, and ``--resume`` goes on from them."""
+    said = f"activecatch {args.command}: stopped"
+    if _resumable(args):
         said += f"; the tosses done are kept under {args.out}, and the same command with --resume goes on from them"
     return said
 
@@ -355,7 +359,7 @@ def _run(args: argparse.Namespace) -> int:
                 if not accepted:
                     raise CliError(f"activecatch experiment: {args.name} has no {flag} option")
                 options.update(keywords)
-        if "resume" in takes:  # the toss experiments
+        if _resumable(args):
             _keep_earlier_lines(args)
         elif args.overwrite:
             raise CliError(f"activecatch experiment: {args.name} has no --overwrite option")
