@@ -7,6 +7,7 @@ get a one-line error on stderr and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import inspect
 import json
@@ -222,11 +223,17 @@ def main(argv: list[str] | None = None) -> int:
 @contextmanager
 def _out_errors(args: argparse.Namespace):
     """The output folder (or a folder above it) that cannot be made, e.g. where the access test
-    of ``_out_dir`` passes but the file system refuses, as a ``CliError``; nothing was written."""
+    of ``_out_dir`` passes but the file system refuses (nothing was written), or a disk that fills
+    up during the run (what was written stays), as a ``CliError``."""
     try:
         yield
     except OSError as err:
         out = getattr(args, "out", None)
+        if out is not None and err.errno in (errno.ENOSPC, errno.EDQUOT):  # the disk filled up during the run
+            kept = ("; the lines written so far are kept, and the same command with --resume goes on once there is "
+                    "room") if _resumable(args) else ""
+            raise CliError(f"activecatch {args.command}: cannot write under --out {str(out)!r}: "
+                           f"{err.strerror or err}{kept}") from None
         if out is None or err.filename is None or not out.absolute().is_relative_to(Path(err.filename).absolute()):
             raise
         raise CliError(f"activecatch {args.command}: --out {str(out)!r} cannot be made: "

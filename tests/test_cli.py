@@ -328,6 +328,21 @@ def test_a_run_does_not_write_over_earlier_lines_unless_told(tmp_path, capsys):
     assert "not allowed with argument --resume" in capsys.readouterr().err
 
 
+def test_a_disk_that_fills_up_during_a_run_gives_one_line(tmp_path, monkeypatch, capsys):
+    import errno
+
+    from activecatch.experiments import campaign
+
+    def full(*args, **kwargs):  # as a write of results.jsonl fails part way through a run
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(campaign, "_run_and_write", full)
+    assert main(["campaign", "--tosses", "2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("activecatch campaign: cannot write under --out") and "No space left" in err
+    assert "--resume" in err and "\n" not in err
+
+
 def test_the_toss_experiments_named_in_the_help_are_those_that_take_tosses():
     from activecatch.cli import TOSS_EXPERIMENTS
     from activecatch.experiments import EXPERIMENTS, load
