@@ -1,7 +1,12 @@
 """The ``activecatch`` command line.
 
-Every sub-command takes explicit seeds and an output folder. Bad arguments
-get a one-line error on stderr and exit status 2, never a traceback.
+Every sub-command takes explicit seeds and an output folder. Bad arguments,
+and a machine that cannot run the command (a rendering back end that cannot
+start, no Ray cluster at the address, a disk that fills up), get a one-line
+error on stderr and exit status 2, never a traceback. Ctrl-C stops a command
+with one line and exit status 130. A run that writes toss lines keeps them,
+never writes over an earlier run's without ``--overwrite``, and goes on from
+them with ``--resume``.
 """
 
 from __future__ import annotations
