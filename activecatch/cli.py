@@ -249,7 +249,7 @@ def _main(argv: list[str] | None) -> int:
     """``main`` but for the one-line error: a user error raises ``CliError``."""
     args = build_parser().parse_args(argv)
     try:
-        with _out_errors(args), _render_errors(args):
+        with _out_errors(args), _render_errors(args), _run_errors(args):
             return _run(args)
     except KeyboardInterrupt:  # Ctrl-C: one line, and how to go on where that can be done
         print(_stopped(args), file=sys.stderr)
@@ -322,9 +322,8 @@ def _run(args: argparse.Namespace) -> int:
 
         backend = _backend_options(args)
         _keep_earlier_lines(args)
-        with _run_errors(args):
-            summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
-                                   resume=args.resume, **backend)
+        summary = run_campaign(args.tosses, args.seed, args.policy, args.workers, args.out,
+                               resume=args.resume, **backend)
         print(json.dumps({k: summary[k] for k in (
             "policy", "tosses", "caught", "success_rate", "ci95", "misses_by_mode", "misses_by_contact",
             "longest_catch_run",
@@ -375,8 +374,7 @@ def _run(args: argparse.Namespace) -> int:
             _keep_earlier_lines(args)
         elif args.overwrite:
             raise CliError(f"activecatch experiment: {args.name} has no --overwrite option")
-        with _run_errors(args):
-            summary = load(args.name).run(args.out, seed=args.seed, **options)
+        summary = load(args.name).run(args.out, seed=args.seed, **options)
         print(json.dumps(_headline(summary), indent=2, default=str))
         if summary.get("resumed"):
             print(f"kept {summary['resumed']} of the {summary['result_lines']} toss lines from the earlier run, "
