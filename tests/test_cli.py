@@ -378,8 +378,11 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
 
     out = tmp_path / "c"
     args = ["campaign", "--tosses", "40", "--seed", "4", "--workers", "2", "--out", str(out)]
+    # A foreground job's Ctrl-C disposition: a shell starts a background job (the suite run with `&`) with
+    # SIGINT ignored, its children inherit that, and Python then sets no KeyboardInterrupt handler.
     proc = subprocess.Popen([sys.executable, "-m", "activecatch.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines = out / "results.jsonl"
     end = time.monotonic() + 120.0  # a bound on a hang, not a timing test
     while not (lines.exists() and lines.read_bytes().count(b"\n") >= 1) and time.monotonic() < end:
