@@ -10,7 +10,7 @@ import warnings
 import pytest
 
 from activecatch.cli import main
-from conftest import SpyStop, gone, wait_until
+from conftest import SpyStop, children, gone, wait_until
 
 
 def run_cli(*args):
@@ -387,13 +387,14 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     end = time.monotonic() + 120.0  # a bound on a hang, not a timing test
     while not (lines.exists() and lines.read_bytes().count(b"\n") >= 1) and time.monotonic() < end:
         time.sleep(0.02)
-    workers = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    workers = children(proc.pid)
+    assert len(workers) >= 2, workers  # the two pool workers (and multiprocessing's resource tracker)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: every process of the group
     _, err = proc.communicate(timeout=120)
     said = [line for line in err.replace("\r", "\n").splitlines() if line.strip() and not line.startswith("thesis:")]
     assert proc.returncode == 130 and len(said) == 1, err
     assert said[0].startswith("activecatch campaign: stopped") and "--resume" in said[0]
-    assert wait_until(lambda: all(gone(int(w)) for w in workers)), "a process of the run was left behind"
+    assert wait_until(lambda: all(gone(w) for w in workers)), "a process of the run was left behind"
     kept = lines.read_bytes().count(b"\n")
     assert 1 <= kept < 40
     assert main(args + ["--resume"]) == 0
