@@ -126,13 +126,37 @@ def test_a_flat_toss_is_triggered_by_free_fall_and_fitted_from_the_window():
     assert offsets.log.t_trigger is None and offsets.mode == "lost by the eyes"
 
 
+def test_the_improved_policy_plans_any_catch_its_close_command_can_still_meet():
+    """A flat toss (12-18 deg, toss 55 of development campaign seed 11) whose fit is ready ~0.17 s
+    before the ball arrives: the improved policy plans it, since the fingers close from half open
+    in 0.165 s and the close goes out at the next arm tick, and catches it; with the 0.2 s minimum
+    lead it had before, the same toss is judged uncatchable as too soon (4.4.2)."""
+    from activecatch.behaviours.catching import IMPROVED_CLOSE_LEAD, IMPROVED_MIN_LEAD
+    from activecatch.experiments.campaign import toss_seed
+    from activecatch.experiments.toss_speed import band_thrower
+    from activecatch.planning.catch_point import Reason
+
+    improved = policy("improved")
+    assert improved.close_lead == IMPROVED_CLOSE_LEAD and improved.planner.min_lead == IMPROVED_MIN_LEAD
+    assert IMPROVED_MIN_LEAD == pytest.approx(IMPROVED_CLOSE_LEAD + 0.005)
+    seed, flat = toss_seed(11, 55), band_thrower("flat-12-18deg")
+    rec = simulate_catch(seed, "improved", record=False, thrower=flat)
+    assert rec.caught
+    assert IMPROVED_CLOSE_LEAD - 0.005 <= rec.log.t_catch - rec.log.t_close <= IMPROVED_CLOSE_LEAD  # on time
+    assert rec.log.t_close - rec.log.t_trigger < 0.1  # planned soon after the trigger, with little lead to spare
+    slower = replace(improved, planner=replace(improved.planner, min_lead=0.2))
+    before = simulate_catch(seed, "improved", record=False, thrower=flat, policy_obj=slower)
+    assert before.mode == "judged uncatchable" and before.log.uncatchable_reason == Reason.SOON
+
+
 @pytest.mark.parametrize("name", ["improved", "thesis"])
 def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
     """Aimed 1.35-1.45 m from the base, beyond the ~1 m outer sphere (4.4.1): stepping back
     from the ball's closest approach to the base, past the points under the floor margin (or
-    where the hand could not stop above the foam), leaves less than the catch's minimum lead, so
-    every plan is uncatchable (4.4.2); the arm, which had set off toward the toss (4.3), turns
-    back home and the hand never closes."""
+    where the hand could not stop above the foam), every plan is uncatchable (4.4.2). With the
+    thesis's 0.3 s least lead the search runs out of time first ("too soon"); the improved
+    policy's 0.17 s lets it step back until the ball is outside the outer sphere. Either way the
+    arm, which had set off toward the toss (4.3), turns back home and the hand never closes."""
     from activecatch.planning.catch_point import Reason
     from activecatch.sim.thrower import ThrowerParams
 
@@ -140,7 +164,7 @@ def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
     rec = simulate_catch(1, name, record=True, thrower=far)
     log, s = rec.log, summarise(rec)
     assert not rec.caught and s["failure_mode"] == "judged uncatchable"
-    assert s["uncatchable_reason"] == Reason.SOON
+    assert s["uncatchable_reason"] == {"thesis": Reason.SOON, "improved": Reason.OUTER}[name]
     assert log.plans and not any(catchable for *_, catchable in log.plans)
     assert [p for _, p in log.phase] == ["tracking", "home"] and log.t_close is None
     t, hand, ball = (np.asarray(rec.truth[k]) for k in ("t", "hand", "ball"))

@@ -226,6 +226,12 @@ class CatchPolicy:
 #: joint 3 at 2.4 rad, the forearm pointing up toward the incoming ball (hand_orientation.solve_with_swivel).
 PALM_HOME_Q = (-0.5, 1.57, 2.4, 1.6)
 
+#: the improved policy's close command: the fingers wait half open, so they close in half the Talon's 0.33 s (4.6)
+IMPROVED_CLOSE_LEAD = 0.5 * DEFAULT.talon.finger_close_time
+#: the least lead of a catch the improved policy plans: its close command, which ``Catcher.arm_update`` checks from
+#: the arm tick after the first plan, still goes out on time (the thesis's 0.3 s, 4.4.2, is the policy ``thesis``'s)
+IMPROVED_MIN_LEAD = IMPROVED_CLOSE_LEAD + 1.0 / DEFAULT.rates.arm_control_hz
+
 POLICIES: dict[str, CatchPolicy] = {
     # as written in the thesis
     "thesis": CatchPolicy("thesis"),
@@ -268,15 +274,19 @@ POLICIES: dict[str, CatchPolicy] = {
     # than the thesis's thrower, rise too little for 4.2.1's offsets; the free-fall test fires on them
     # (trigger="offsets_or_free_fall"). Development seed 11, 30 tosses a band: 12-18 deg 27/30, 20-26 deg 29/30;
     # where the offsets fire they fire first, so other tosses keep their lines (40 of 40 on campaign seed 11)
+    # Then (session 22): a catch is too soon only when the close command could no longer go out on time: the close
+    # from half open (0.165 s) plus the arm tick at which the first plan's close is checked, 0.17 s, not 0.2 s
+    # (IMPROVED_MIN_LEAD). Development seed 11, 150 tosses a band: 12-18 deg 114 -> 121, 20-26 deg 129 -> 134, every
+    # gain a toss judged too soon before and nothing lost; 300 tosses of the thesis's thrower keep their lines
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             trigger="offsets_or_free_fall",
                             fallback_shape="bang_bang", keep_path_shape=True,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
-                            finger_open_fraction=0.5, close_lead=0.5 * DEFAULT.talon.finger_close_time,
+                            finger_open_fraction=0.5, close_lead=IMPROVED_CLOSE_LEAD,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
-                                                     frozen_limits=WorkspaceLimits(), min_lead=0.2)),
+                                                     frozen_limits=WorkspaceLimits(), min_lead=IMPROVED_MIN_LEAD)),
 }
 
 
