@@ -380,7 +380,7 @@ def _run(args: argparse.Namespace) -> int:
             print(f"kept {summary['resumed']} of the {summary['result_lines']} toss lines from the earlier run, "
                   f"ran {summary['result_lines'] - summary['resumed']}")
         print(f"wrote {args.out}/summary.json and figures")
-        if summary.get("errors"):
+        if _resumable(args) and summary.get("errors"):  # a toss experiment's count of tosses that raised
             print(f"activecatch experiment: {summary['errors']} tosses raised; see 'error' in the results "
                   f"lines under {args.out}", file=sys.stderr)
             return 1

@@ -400,3 +400,18 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     assert main(args + ["--resume"]) == 0
     assert f"kept {kept} tosses of the earlier run" in capsys.readouterr().out
     assert lines.read_bytes().count(b"\n") == 40
+
+
+def test_an_experiment_without_tosses_ends_with_status_0_and_its_summary(tmp_path, capsys, monkeypatch):
+    """floor-map's summary names the eyes' errors it mapped with (``feg_errors``); only a toss
+    experiment's ``errors``, the tosses that raised, make the CLI end with status 1. (The map is
+    cut to a 2 x 2 lattice here.)"""
+    from functools import partial
+
+    from activecatch.experiments import floor_map
+
+    monkeypatch.setattr(floor_map, "run", partial(floor_map.run, n=2, calibration_squares=False, timeout=2.0))
+    assert main(["experiment", "floor-map", "--out", str(tmp_path)]) == 0
+    said = capsys.readouterr()
+    assert "raised" not in said.err and '"n_points": 4' in said.out
+    assert "zero_error_rad" in json.loads((tmp_path / "summary.json").read_text())["feg_errors"]

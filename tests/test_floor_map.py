@@ -76,4 +76,4 @@ def test_run_writes_summary_and_figure(tmp_path):
     assert (tmp_path / "floor_map.png").stat().st_size > 10_000
     for key in ("ideal_geometry", "compensated_A4"):
         assert set(on_disk[key]["range"]) == {"x", "y", "z"}
-    assert len(on_disk["errors"]["zero_error_rad"]) == 4
+    assert len(on_disk["feg_errors"]["zero_error_rad"]) == 4

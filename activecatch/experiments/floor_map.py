@@ -276,7 +276,7 @@ def summarise(record: dict, errors: FegErrors, seed: int, options: dict) -> dict
         "seed": seed,
         "options": options,
         "frame": "FEG: origin mid-baseline, x along the baseline toward camera 1, y forward, z up; SI units",
-        "errors": errors.to_dict(),
+        "feg_errors": errors.to_dict(),  # the eyes' joint and mounting errors the map was made with
         "n_points": len(p_true),
         "n_centred": int(sum(s == "centred" for s in record["status"])),
         "time_to_centre_s": {"mean": float(np.nanmean(tc)) if np.any(np.isfinite(tc)) else None,
@@ -381,7 +381,7 @@ def run(out_dir, seed: int = 0, n: int = 7, rendered: bool = False, errors: FegE
         rec2 = map_floor(err2, seed=seed, n=n, rendered=rendered, link_factory=link_factory, **options)
         s2 = summarise(rec2, err2, seed, opts)
         summary["after_calibration_squares"] = {k: s2[k] for k in (
-            "errors", "n_centred", "ideal_geometry", "compensated_A4", "joint_error_equivalent_rad")}
+            "feg_errors", "n_centred", "ideal_geometry", "compensated_A4", "joint_error_equivalent_rad")}
     if plots:
         plot(record, summary, out / "floor_map.png")
         summary["files"] = {"plot": "floor_map.png"}
