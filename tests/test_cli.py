@@ -402,16 +402,44 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     assert lines.read_bytes().count(b"\n") == 40
 
 
-def test_an_experiment_without_tosses_ends_with_status_0_and_its_summary(tmp_path, capsys, monkeypatch):
-    """floor-map's summary names the eyes' errors it mapped with (``feg_errors``); only a toss
-    experiment's ``errors``, the tosses that raised, make the CLI end with status 1. (The map is
-    cut to a 2 x 2 lattice here.)"""
+
+#: every experiment that throws no seeded tosses, cut down to seconds (keywords of its ``run``)
+CUT_DOWN = {
+    "floor-map": {"n": 2, "calibration_squares": False, "timeout": 2.0},
+    "calibrate": {"points_wam": None},  # filled in below: 5 of the 13 points
+    "eye-control": {"trajectories": ("3.17",), "omegas": (5.0,), "duration": 1.5, "settle": 0.5,
+                    "tune_track_duration": 0.5},
+    "delay": {"frequencies": (2.0,), "duration": 1.5},
+    "tracking-limit": {"speeds": (2.0, 6.0)},
+    "grasp-sort": {"objects": 1, "video": False},
+}
+
+
+def test_every_experiment_is_cut_down_here_or_throws_tosses():
+    from activecatch.cli import TOSS_EXPERIMENTS
+    from activecatch.experiments import EXPERIMENTS
+
+    assert set(EXPERIMENTS) == set(CUT_DOWN) | set(TOSS_EXPERIMENTS.split(", "))
+
+
+@pytest.mark.parametrize("name", sorted(CUT_DOWN))
+def test_an_experiment_without_tosses_ends_with_status_0_and_its_summary(name, tmp_path, capsys, monkeypatch):
+    """Each experiment that throws no tosses, through the CLI as the README runs it (cut down):
+    status 0, its headline and summary. floor-map's summary names the eyes' errors it mapped
+    with (``feg_errors``); only a toss experiment's ``errors``, the tosses that raised, end the
+    CLI with status 1."""
     from functools import partial
 
-    from activecatch.experiments import floor_map
+    from activecatch.experiments import load
 
-    monkeypatch.setattr(floor_map, "run", partial(floor_map.run, n=2, calibration_squares=False, timeout=2.0))
-    assert main(["experiment", "floor-map", "--out", str(tmp_path)]) == 0
+    module, cut = load(name), dict(CUT_DOWN[name])
+    if name == "calibrate":
+        cut["points_wam"] = module.CALIBRATION_POINTS[:5]
+    monkeypatch.setattr(module, "run", partial(module.run, **cut))
+    assert main(["experiment", name, "--out", str(tmp_path)]) == 0
     said = capsys.readouterr()
-    assert "raised" not in said.err and '"n_points": 4' in said.out
-    assert "zero_error_rad" in json.loads((tmp_path / "summary.json").read_text())["feg_errors"]
+    assert "raised" not in said.err and said.out.strip().endswith("and figures")
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["software"]["activecatch"]
+    if name == "floor-map":
+        assert summary["n_points"] == 4 and "zero_error_rad" in summary["feg_errors"]
