@@ -56,26 +56,28 @@ def catch_spy(monkeypatch):
     return seen
 
 
+def _stat(pid) -> list[str] | None:
+    """The fields of ``/proc/PID/stat`` after the command name (state, parent, ...); None once the process is gone.
+    The name, in parentheses, may hold spaces and parentheses itself, hence the split at the last ")"."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:  # gone, or ended while we looked
+        return None
+
+
 def gone(pid: int) -> bool:
     """Whether process ``pid`` has ended (gone, or a zombie not yet reaped)."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has ended
-    except FileNotFoundError:
-        return True
+    stat = _stat(pid)
+    return stat is None or stat[0] == "Z"  # a zombie has ended
 
 
 def children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``, from ``/proc`` (``pgrep -P`` needs procps, which a minimal Debian lacks)."""
     kids = []
     for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:  # ended while we looked
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                kids.append(int(entry.name))
+        stat = _stat(entry.name) if entry.name.isdigit() else None
+        if stat is not None and int(stat[1]) == pid:
+            kids.append(int(entry.name))
     return kids
 
 

@@ -10,6 +10,7 @@ import warnings
 import pytest
 
 from activecatch.cli import main
+from activecatch.experiments.calibrate import CALIBRATION_POINTS
 from conftest import SpyStop, children, gone, wait_until
 
 
@@ -406,7 +407,7 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
 #: every experiment that throws no seeded tosses, cut down to seconds (keywords of its ``run``)
 CUT_DOWN = {
     "floor-map": {"n": 2, "calibration_squares": False, "timeout": 2.0},
-    "calibrate": {"points_wam": None},  # filled in below: 5 of the 13 points
+    "calibrate": {"points_wam": CALIBRATION_POINTS[:5]},
     "eye-control": {"trajectories": ("3.17",), "omegas": (5.0,), "duration": 1.5, "settle": 0.5,
                     "tune_track_duration": 0.5},
     "delay": {"frequencies": (2.0,), "duration": 1.5},
@@ -432,10 +433,8 @@ def test_an_experiment_without_tosses_ends_with_status_0_and_its_summary(name, t
 
     from activecatch.experiments import load
 
-    module, cut = load(name), dict(CUT_DOWN[name])
-    if name == "calibrate":
-        cut["points_wam"] = module.CALIBRATION_POINTS[:5]
-    monkeypatch.setattr(module, "run", partial(module.run, **cut))
+    module = load(name)
+    monkeypatch.setattr(module, "run", partial(module.run, **CUT_DOWN[name]))
     assert main(["experiment", name, "--out", str(tmp_path)]) == 0
     said = capsys.readouterr()
     assert "raised" not in said.err and said.out.strip().endswith("and figures")
