@@ -66,7 +66,9 @@ def test_seeded_toss_runs_through_the_sequence_to_an_outcome():
 def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
     """Toss seed 617 with the true flight: the hand meets the ball 0.62 m above the foam coming down at
     ~2.8 m/s. Matching its velocity, the braking hand ran its housing into the foam and lost the ball;
-    with the stop test alpha is lowered until the hand stops 0.2 m up, and the ball is held."""
+    with the stop test alpha is lowered until the hand stops 0.2 m up, and the ball is held. The stop
+    test is measured alone, the path free to match all of the ball's velocity (alpha_max 1): here the
+    improved policy's cap of 0.7 would keep the hand clear by itself."""
     import dataclasses
 
     from activecatch.config import DEFAULT
@@ -74,7 +76,7 @@ def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
     floor = -DEFAULT.room.wam_base_height
     out = {}
     for clearance in (None, 0.2):
-        pol = dataclasses.replace(policy("improved"), stop_clearance=clearance)
+        pol = dataclasses.replace(policy("improved"), stop_clearance=clearance, alpha_max=1.0)
         rec = simulate_catch(617, "x", oracle=True, policy_obj=pol)
         z_hand = rec.truth["hand"][:, 2]
         after = rec.truth["t"] > rec.log.t_catch
@@ -147,6 +149,31 @@ def test_the_improved_policy_plans_any_catch_its_close_command_can_still_meet():
     slower = replace(improved, planner=replace(improved.planner, min_lead=0.2))
     before = simulate_catch(seed, "improved", record=False, thrower=flat, policy_obj=slower)
     assert before.mode == "judged uncatchable" and before.log.uncatchable_reason == Reason.SOON
+
+
+def test_the_improved_policy_leaves_the_ball_some_speed_into_the_hand():
+    """A flat toss (12-18 deg, toss 44 of development campaign seed 11) whose path could match the
+    ball's whole velocity (alpha = 1, 4.5.2): the ball then drifts into the hand at the difference of
+    the two accelerations, meets the tip of a closing finger ~60 ms before the catch time and is
+    knocked away. With the improved policy's alpha of at most 0.7 it comes in at a third of its
+    speed, between the fingers, and is caught."""
+    from activecatch.experiments.campaign import toss_seed
+    from activecatch.experiments.toss_speed import band_thrower
+
+    improved = policy("improved")
+    assert improved.alpha_max == 0.7 and policy("thesis").alpha_max == 1.0
+    seed, flat = toss_seed(11, 44), band_thrower("flat-12-18deg")
+    rec = simulate_catch(seed, "improved", record=False, thrower=flat)
+    s = summarise(rec)
+    assert rec.caught and s["catch_path"]["alpha"] <= 0.7
+    assert s["first_hand_contact"]["between_fingers"]
+    full = simulate_catch(seed, "improved", record=False, thrower=flat, policy_obj=replace(improved, alpha_max=1.0))
+    f = summarise(full)
+    assert f["failure_mode"] == "hit the hand" and f["catch_path"]["alpha"] == 1.0
+    contact = f["first_hand_contact"]
+    assert contact["part"].endswith("_tip") and not contact["between_fingers"] and contact["after_catch_time_s"] < -0.04
+    with pytest.raises(ValueError):
+        replace(improved, alpha_max=0.0)
 
 
 @pytest.mark.parametrize("name", ["improved", "thesis"])

@@ -148,6 +148,31 @@ def test_accept_lowers_alpha_until_the_path_passes_it():
     assert hopeless.alpha == 0.0 and not hopeless.within_workspace
 
 
+def test_alpha_max_skips_the_tries_above_it_and_no_other():
+    t1, t2 = 0.0, 0.5
+    p1, v1, p2, v2 = [0.5, 0.3, 0.1], [0, 0, 0], [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5]
+    seen = []
+
+    def record(path):
+        seen.append(path.alpha)
+        return True
+
+    capped = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, alpha_max=0.7, accept=record)
+    # 1, 0.9, 0.81, 0.729 are above the cap: the first try is 0.9^4, the same float as the uncapped search's fifth
+    assert seen == [1.0 * 0.9 * 0.9 * 0.9 * 0.9] and capped.alpha == seen[0] and capped.within_workspace
+    np.testing.assert_allclose(capped.sample(t2)[1], capped.alpha * np.array(v2), atol=1e-12)
+    # where the uncapped search ends below the cap, the capped one gives the same path, bit for bit
+    slow = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accept=lambda p: p.alpha <= 0.5)
+    slow_capped = plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, accept=lambda p: p.alpha <= 0.5, alpha_max=0.7)
+    assert slow_capped.alpha == slow.alpha == pytest.approx(0.9**7)
+    np.testing.assert_array_equal(slow_capped.sample(0.3)[0], slow.sample(0.3)[0])
+    # a cap under the floor leaves only alpha = 0
+    assert plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, alpha_max=0.05).alpha == 0.0
+    for bad in (0.0, -0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError):
+            plan_catch_path(t1, p1, v1, t2, p2, v2, LIM, alpha_max=bad)
+
+
 def test_acceleration_limit_reported_and_clamped():
     gentle = CubicPath.build(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.6, [0.4, 0.4, 0.0], [-0.3, 0.2, -0.5])
     hard = CubicPath.build(0.0, [0.5, 0.3, 0.1], [0, 0, 0], 0.3, [0.3, -0.4, -0.2], [-2.0, -1.5, -2.5])

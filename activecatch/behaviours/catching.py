@@ -140,6 +140,10 @@ class CatchPolicy:
     # too flat to rise trigger_dz above the swing's low point, and fit from the first of them
     trigger: str = "offsets"
     replan_alpha_factor: float = 0.9
+    # the largest alpha a path may match (4.5.2 starts at 1; not in the thesis): near 1 the ball comes into the
+    # hand slowly, along the difference of the two accelerations rather than its own velocity, and strikes a
+    # closing finger tip before it is between the fingers
+    alpha_max: float = 1.0
     initial_motion_time: float = 0.35  # s to the first target of 4.3
     catch_adaptation_gain: float = 5.0  # scale of the arm's adaptation gains during the catch (4.1.2)
     # the scale from the catch time on, while the hand matches and brakes with the ball (4.7); None: the
@@ -218,6 +222,8 @@ class CatchPolicy:
             raise ValueError(f"stop_clearance must be None or >= 0 m, got {self.stop_clearance!r}")
         if not self.correction_stop > 0.0:  # a correction must end before the catch time
             raise ValueError(f"correction_stop must be > 0 s, got {self.correction_stop!r}")
+        if not 0.0 < self.alpha_max <= 1.0:
+            raise ValueError(f"alpha_max must lie in (0, 1], got {self.alpha_max!r}")
         if not 0.0 < self.finger_open_fraction <= 1.0:
             raise ValueError("finger_open_fraction must lie in (0, 1]")
 
@@ -278,13 +284,18 @@ POLICIES: dict[str, CatchPolicy] = {
     # from half open (0.165 s) plus the arm tick at which the first plan's close is checked, 0.17 s, not 0.2 s
     # (IMPROVED_MIN_LEAD). Development seed 11, 150 tosses a band: 12-18 deg 114 -> 121, 20-26 deg 129 -> 134, every
     # gain a toss judged too soon before and nothing lost; 300 tosses of the thesis's thrower keep their lines
+    # Then (session 23): on flat tosses the cubic could match all of the ball's velocity (alpha 0.9-1): the ball then
+    # drifts into the hand at the difference of the two accelerations and meets a closing finger tip 30-80 ms before
+    # the catch time (14 of 14 such development tosses hit the hand). alpha at most 0.7 (the first try 0.656):
+    # development seed 11, 150 a band, 12-18 deg 121 -> 130 and 20-26 deg 134 -> 141 (0.75: 127, 139; 0.6: 132, 142;
+    # 0.5: 131, 142); 271 of 300 tosses of the thesis's thrower keep their lines, and all 300 their outcome
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             trigger="offsets_or_free_fall",
                             fallback_shape="bang_bang", keep_path_shape=True,
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
-                            finger_open_fraction=0.5, close_lead=IMPROVED_CLOSE_LEAD,
+                            finger_open_fraction=0.5, close_lead=IMPROVED_CLOSE_LEAD, alpha_max=0.7,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
                                                      frozen_limits=WorkspaceLimits(), min_lead=IMPROVED_MIN_LEAD)),
 }
@@ -615,6 +626,7 @@ class Catcher:
             shape, fallback = fallback, shape
         return plan_catch_path(t, *self._state_now(t), t2, np.asarray(p2) + np.asarray(pol.catch_offset_wam), v2,
                                pol.planner.limits, alpha_factor=pol.replan_alpha_factor,
+                               alpha_max=pol.alpha_max,
                                accel_limit=pol.accel_limit if pol.alpha_for_acceleration else None,
                                accept=None if pol.stop_clearance is None else self._stops_clear,
                                shape=shape, fallback_shape=fallback)

@@ -217,6 +217,7 @@ def plan_catch_path(
     *,
     alpha_factor: float = 0.9,
     alpha_floor: float = 0.1,
+    alpha_max: float = 1.0,
     sample_dt: float = 0.005,
     accel_limit: float | None = None,
     accept: Callable[[CatchPath], bool] | None = None,
@@ -236,6 +237,7 @@ def plan_catch_path(
 
     alpha = 1, 0.9, 0.81, ... (times ``alpha_factor``); once below
     ``alpha_floor`` the last try is alpha = 0 (arrive at rest, pure snatch).
+    Tries above ``alpha_max`` are skipped (not in the thesis).
     The path is sampled every ``sample_dt`` (ends included) against the outer
     sphere, inner cylinder and floor margin of ``limits`` (not the catch
     ceiling). ``accept``, given, is one more test a path must pass to count as
@@ -255,6 +257,8 @@ def plan_catch_path(
     limits = limits if limits is not None else WorkspaceLimits()
     if not (0.0 < alpha_factor < 1.0) or not (0.0 < alpha_floor < 1.0) or not sample_dt > 0.0:
         raise ValueError("need 0 < alpha_factor < 1, 0 < alpha_floor < 1, sample_dt > 0")
+    if not 0.0 < alpha_max <= 1.0:
+        raise ValueError("need 0 < alpha_max <= 1")
     T = float(t2) - float(t1)
     if not (np.isfinite(T) and T > 0.0):
         raise ValueError("a catch path needs finite times with t2 > t1")
@@ -266,6 +270,10 @@ def plan_catch_path(
     def search(name: str) -> CatchPath:
         build = PATH_SHAPES[name].build
         alpha = 1.0
+        while alpha > alpha_max:  # the same tries as from 1, so a cap changes no path below it
+            alpha *= alpha_factor
+        if alpha < alpha_floor:
+            alpha = 0.0
         # paths in the sampled workspace but over the limit, in the order tried: ``accept`` (the
         # catcher's stop test integrates the braking hand, ~2 ms) is asked of them only if no
         # alpha keeps to the limit, and then in order of their peak, so the answer is the one
