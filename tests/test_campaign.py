@@ -486,7 +486,7 @@ def test_a_listening_service_that_is_not_ray_is_refused(reply):
         server.close()
 
 
-def test_a_pool_worker_ends_once_its_driver_isgone():
+def test_a_pool_worker_ends_once_its_driver_is_gone():
     import subprocess
     import sys
 

@@ -375,7 +375,6 @@ def test_an_experiment_resumes_what_a_stopped_run_left(tmp_path, capsys):
 
 def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     import signal
-    import time
 
     out = tmp_path / "c"
     args = ["campaign", "--tosses", "40", "--seed", "4", "--workers", "2", "--out", str(out)]
@@ -385,9 +384,7 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
                             stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines = out / "results.jsonl"
-    end = time.monotonic() + 120.0  # a bound on a hang, not a timing test
-    while not (lines.exists() and lines.read_bytes().count(b"\n") >= 1) and time.monotonic() < end:
-        time.sleep(0.02)
+    wait_until(lambda: lines.exists() and lines.read_bytes().count(b"\n") >= 1, 120.0)  # the first toss written
     workers = children(proc.pid)
     assert len(workers) >= 2, workers  # the two pool workers (and multiprocessing's resource tracker)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: every process of the group
@@ -401,7 +398,6 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     assert main(args + ["--resume"]) == 0
     assert f"kept {kept} tosses of the earlier run" in capsys.readouterr().out
     assert lines.read_bytes().count(b"\n") == 40
-
 
 
 #: every experiment that throws no seeded tosses, cut down to seconds (keywords of its ``run``)
