@@ -144,7 +144,8 @@ def test_the_improved_policy_plans_any_catch_its_close_command_can_still_meet():
     seed, flat = toss_seed(11, 55), band_thrower("flat-12-18deg")
     rec = simulate_catch(seed, "improved", record=False, thrower=flat)
     assert rec.caught
-    assert IMPROVED_CLOSE_LEAD - 0.005 <= rec.log.t_catch - rec.log.t_close <= IMPROVED_CLOSE_LEAD  # on time
+    # on time: never late, and at most a tick early, as the ball comes in fast (early_close_speed)
+    assert IMPROVED_CLOSE_LEAD <= rec.log.t_catch - rec.log.t_close <= IMPROVED_CLOSE_LEAD + 0.005
     assert rec.log.t_close - rec.log.t_trigger < 0.1  # planned soon after the trigger, with little lead to spare
     slower = replace(improved, planner=replace(improved.planner, min_lead=0.2))
     before = simulate_catch(seed, "improved", record=False, thrower=flat, policy_obj=slower)
@@ -174,6 +175,33 @@ def test_the_improved_policy_leaves_the_ball_some_speed_into_the_hand():
     assert contact["part"].endswith("_tip") and not contact["between_fingers"] and contact["after_catch_time_s"] < -0.04
     with pytest.raises(ValueError):
         replace(improved, alpha_max=0.0)
+
+
+def test_the_improved_policy_closes_a_tick_earlier_on_a_ball_that_meets_the_hand_fast():
+    """A flat toss (12-18 deg, toss 29 of development campaign seed 11) whose path can match none of the
+    ball's velocity within the arm's 15 m/s^2 (alpha = 0), so it meets the hand at ~4 m/s. Closed on the
+    first arm tick past the lead, the fingers are still closing as it arrives and it passes through
+    them; closed one tick earlier (early_close_speed), it is caught."""
+    from activecatch.behaviours.catching import IMPROVED_CLOSE_LEAD
+    from activecatch.experiments.campaign import toss_seed
+    from activecatch.experiments.toss_speed import band_thrower
+
+    improved = policy("improved")
+    assert improved.early_close_speed == 3.5 and policy("thesis").early_close_speed is None
+    seed, flat = toss_seed(11, 29), band_thrower("flat-12-18deg")
+    rec = simulate_catch(seed, "improved", record=False, thrower=flat)
+    s = summarise(rec)
+    assert rec.caught and s["catch_path"]["alpha"] < 0.1
+    lead = rec.log.t_catch - rec.log.t_close
+    assert IMPROVED_CLOSE_LEAD < lead <= IMPROVED_CLOSE_LEAD + 0.005 + 1e-9  # never late, at most a tick early
+    late = simulate_catch(seed, "improved", record=False, thrower=flat,
+                          policy_obj=replace(improved, early_close_speed=None))
+    f = summarise(late)
+    assert f["failure_mode"] == "passed through the fingers" and f["first_hand_contact"]["between_fingers"]
+    assert f["first_hand_contact"]["relative_speed_m_s"] > 3.5
+    assert IMPROVED_CLOSE_LEAD - 0.005 <= late.log.t_catch - late.log.t_close <= IMPROVED_CLOSE_LEAD
+    with pytest.raises(ValueError):
+        replace(improved, early_close_speed=-1.0)
 
 
 @pytest.mark.parametrize("name", ["improved", "thesis"])

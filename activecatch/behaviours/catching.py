@@ -14,11 +14,12 @@ Blocks (2.2):
   velocity scaled by alpha (4.5.2), is followed through the inverse kinematics
   by the arm controller; the forearm turns so the fingers close across the
   ball's path (4.6, B.2), the close command goes out ``close_lead`` before the
-  catch time, which is then frozen; for 0.05 s the hand takes the ball's
-  acceleration (from its own state, so the matched path and the hand's
-  velocity stay continuous when alpha < 1), then decelerates along its path
-  with force fields above the floor and around the base (4.7). An
-  uncatchable ball sends the arm home.
+  catch time (on the first arm tick past it; with ``early_close_speed`` a tick
+  earlier for a ball that meets the hand fast), which is then frozen; for
+  0.05 s the hand takes the ball's acceleration (from its own state, so the
+  matched path and the hand's velocity stay continuous when alpha < 1), then
+  decelerates along its path with force fields above the floor and around the
+  base (4.7). An uncatchable ball sends the arm home.
 
 In the last ``final_path_hold`` before the catch no new cubic is planned (it
 would need accelerations no arm has); with ``final_correction`` each new fit
@@ -125,6 +126,10 @@ class CatchPolicy:
     calibration: str = "planar"
     triangulation: str = "closed_form"  # eqs. 3.20-3.22 ("closed_form") or two rays ("rays")
     close_lead: float = DEFAULT.talon.finger_close_time  # 4.6: ~0.33 s before the catch
+    # the close command goes out on the first arm tick at or past t_catch - close_lead, so up to a tick late. When
+    # the ball is to meet the hand at least this fast, (1 - alpha) |v_catch| in m/s, it goes out one tick earlier:
+    # never late, up to a tick early (not in the thesis; None: never)
+    early_close_speed: float | None = None
     min_fit_points: int = 6  # fit points before the catch point is trusted (4.3)
     eye_path_weight: float = 0.5  # weight of the fit in the eyes' reference (4.2.2)
     eye_path_after_points: int = 10
@@ -226,6 +231,8 @@ class CatchPolicy:
             raise ValueError(f"alpha_max must lie in (0, 1], got {self.alpha_max!r}")
         if not 0.0 < self.finger_open_fraction <= 1.0:
             raise ValueError("finger_open_fraction must lie in (0, 1]")
+        if self.early_close_speed is not None and not self.early_close_speed >= 0.0:
+            raise ValueError(f"early_close_speed must be non-negative (or None), got {self.early_close_speed!r}")
 
 
 #: A waiting pose for ``palm_swivel``: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
@@ -289,6 +296,13 @@ POLICIES: dict[str, CatchPolicy] = {
     # the catch time (14 of 14 such development tosses hit the hand). alpha at most 0.7 (the first try 0.656):
     # development seed 11, 150 a band, 12-18 deg 121 -> 130 and 20-26 deg 134 -> 141 (0.75: 127, 139; 0.6: 132, 142;
     # 0.5: 131, 142); 271 of 300 tosses of the thesis's thrower keep their lines, and all 300 their outcome
+    # Then (session 24): of the flat tosses that passed through the fingers most came in at 3.5-5.5 m/s relative to
+    # the hand (alpha near 0), and the fingers, closed on the first arm tick past the lead, up to 5 ms late, were
+    # still closing. Where the ball is to meet the hand at 3.5 m/s or more, the close goes out a tick earlier
+    # (early_close_speed): development seed 11, 150 a band, 12-18 deg 130 -> 141 and 20-26 deg 141 -> 144, 293 of 300
+    # tosses of the thesis's thrower keep their lines and all 300 their outcome (3 m/s: 142, 144, 283 lines; 4 m/s:
+    # 138, 144). Every close one tick earlier (close_lead 0.17) catches 142 and 142 but loses 3 of those 300
+    # (the slow balls then meet a finger tip), and one tick later 92 of 150 at 12-18 deg
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             trigger="offsets_or_free_fall",
@@ -296,6 +310,7 @@ POLICIES: dict[str, CatchPolicy] = {
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=IMPROVED_CLOSE_LEAD, alpha_max=0.7,
+                            early_close_speed=3.5,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
                                                      frozen_limits=WorkspaceLimits(), min_lead=IMPROVED_MIN_LEAD)),
 }
@@ -441,6 +456,7 @@ class Catcher:
         self._qd_d = np.zeros(4)
         self._qdd_d = np.zeros(4)
         self._t_ik: float | None = None
+        self._t_arm: float | None = None  # the last arm tick's time (arm_update)
         self._true_path = None  # use_true_positions
 
     # ------------------------------------------------------------ measurement
@@ -737,7 +753,7 @@ class Catcher:
             if changed:
                 self._plan_catch(t)
             plan = self._plan
-            if self.phase == "catching" and plan is not None and t >= plan.t_catch - pol.close_lead:
+            if self.phase == "catching" and plan is not None and t >= plan.t_catch - self._close_lead(t, plan):
                 self.planner.freeze(plan.t_catch)
                 self.log.t_close, self.log.t_catch = t, plan.t_catch
                 self.talon.close(t)
@@ -793,6 +809,16 @@ class Catcher:
             self._forearm = forearm_angle(q_catch, self._plan.v_catch, fallback=self._forearm)
             self.talon.set_forearm(self._forearm)
         self.log.arm.append((t, self._p_d.copy(), wam_kin.endpoint(s.q), self._v_d.copy(), self._a_d.copy()))
+        self._t_arm = t
+
+    def _close_lead(self, t: float, plan: CatchPlan) -> float:
+        """How long before the catch time the close command is due at this arm tick (4.6): the policy's
+        lead, and with ``early_close_speed`` one arm tick more when the ball is to meet the hand that fast."""
+        pol = self.policy
+        if pol.early_close_speed is None or self._t_arm is None:
+            return pol.close_lead
+        fast = float(np.linalg.norm(self._relative_velocity(plan))) >= pol.early_close_speed
+        return pol.close_lead + (t - self._t_arm if fast else 0.0)
 
     def hand_update(self, t: float) -> None:
         """The 400 Hz Talon set-point block."""
