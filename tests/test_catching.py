@@ -179,7 +179,7 @@ def test_the_improved_policy_leaves_the_ball_some_speed_into_the_hand():
 
 def test_the_improved_policy_closes_a_tick_earlier_on_a_ball_that_meets_the_hand_fast():
     """A flat toss (12-18 deg, toss 29 of development campaign seed 11) whose path can match none of the
-    ball's velocity within the arm's 15 m/s^2 (alpha = 0), so it meets the hand at ~4 m/s. Closed on the
+    ball's velocity within the arm's 15 m/s^2 (alpha = 0), so it meets the hand at ~4.5 m/s. Closed on the
     first arm tick past the lead, the fingers are still closing as it arrives and it passes through
     them; closed one tick earlier (early_close_speed), it is caught."""
     from activecatch.behaviours.catching import IMPROVED_CLOSE_LEAD
