@@ -455,7 +455,6 @@ class Catcher:
         self._q_forearm: np.ndarray | None = None  # the posture the forearm angle is for ("catch")
         self._qd_d = np.zeros(4)
         self._qdd_d = np.zeros(4)
-        self._t_ik: float | None = None
         self._t_arm: float | None = None  # the last arm tick's time (arm_update)
         self._true_path = None  # use_true_positions
 
@@ -681,7 +680,7 @@ class Catcher:
             jd = self.ik.update(t, self._p_d, self._v_d, self._a_d)
             q, qd, qdd = jd.q, jd.qd, jd.qdd
         else:
-            dt = 0.0 if self._t_ik is None else t - self._t_ik
+            dt = 0.0 if self._t_arm is None else t - self._t_arm
             seed = self._q_d + dt * self._qd_d + 0.5 * dt * dt * self._qdd_d
             jd = joint_desired_with_swivel(self._p_d, self._v_d, self._a_d, self._swivel.sample(t), seed)
             if jd.success:
@@ -698,7 +697,6 @@ class Catcher:
                     self._swivel = SwivelPath.build(t, float(q[2]), float(qd[2]), sw.t2, sw.sample(sw.t2)[0])
                 else:
                     self._swivel = SwivelPath.build(t, float(q[2]), 0.0, t + 1e-3, float(q[2]))
-        self._t_ik = t
         self._qd_d, self._qdd_d = np.asarray(qd, float), np.asarray(qdd, float)
         return np.asarray(q, float), self._qd_d, self._qdd_d
 

@@ -267,19 +267,27 @@ def plan_catch_path(
     def accepted(path: CatchPath) -> bool:
         return accept is None or accept(path)
 
+    def tries():
+        """The alphas to try, in order: 1, then times ``alpha_factor`` until below ``alpha_floor``, then 0;
+        those above ``alpha_max`` are skipped, so a cap changes no path below it."""
+        alpha = 1.0
+        while True:
+            if alpha <= alpha_max:
+                yield alpha
+            if alpha == 0.0:
+                return
+            alpha *= alpha_factor
+            if alpha < alpha_floor:
+                alpha = 0.0
+
     def search(name: str) -> CatchPath:
         build = PATH_SHAPES[name].build
-        alpha = 1.0
-        while alpha > alpha_max:  # the same tries as from 1, so a cap changes no path below it
-            alpha *= alpha_factor
-        if alpha < alpha_floor:
-            alpha = 0.0
         # paths in the sampled workspace but over the limit, in the order tried: ``accept`` (the
         # catcher's stop test integrates the braking hand, ~2 ms) is asked of them only if no
         # alpha keeps to the limit, and then in order of their peak, so the answer is the one
         # that asks least among those it passes (9 in 10 of the catcher's accept calls were here)
         over_limit: list[tuple[float, CatchPath]] = []
-        while True:
+        for alpha in tries():
             path = build(t1, p1, v1, t2, p2, v2, alpha)
             inside = bool(np.all(limits.contains(path.sample_many(ts)[0])))
             if inside and accel_limit is not None:
@@ -290,15 +298,11 @@ def plan_catch_path(
                     return path
             elif inside and accepted(path):
                 return path
-            if alpha == 0.0:
-                # no alpha keeps to the limit (a short, late re-plan): the one that asks least
-                for _, least in sorted(over_limit, key=lambda c: c[0]):  # stable: the first of equal peaks
-                    if accepted(least):
-                        return least
-                return replace(path, within_workspace=False)  # no alpha both inside and accepted
-            alpha *= alpha_factor
-            if alpha < alpha_floor:
-                alpha = 0.0
+        # no alpha keeps to the limit (a short, late re-plan): the one that asks least
+        for _, least in sorted(over_limit, key=lambda c: c[0]):  # stable: the first of equal peaks
+            if accepted(least):
+                return least
+        return replace(path, within_workspace=False)  # no alpha both inside and accepted (path: alpha = 0)
 
     path = search(shape)
     if fallback_shape is not None and path.alpha == 0.0:
