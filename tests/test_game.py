@@ -1,6 +1,7 @@
 """The game of catch (4.8, Fig. 4-7): the state machine, a floor recovery and toss back
 in the twin, a short seeded game, the audio mixing, the CLI."""
 
+import dataclasses
 import json
 import math
 import shutil
@@ -390,6 +391,41 @@ def test_a_ball_picked_up_off_centre_is_set_down_and_picked_up_again_centred():
     assert len(seen) == 2 and seen[1] < seen[0] - 0.01  # the eyes see it nearer the hand the second time
     assert rec.floor_recovered and rec.verified_in_hand and rec.thrown_back
     assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0
+
+
+def test_a_retry_after_a_grasp_that_closed_on_nothing_goes_the_way_the_ball_was_pushed():
+    side = np.array([0.0, 1.0, 0.0])
+    missed = np.array([0.1, 0.6, 0.02])
+    P = G.GAME
+    shift = G.retry_shift(missed, missed + [0.003, 0.008, 0.0], side, P)
+    assert shift == pytest.approx(P.retry_shift)
+    assert G.retry_shift(missed, missed - [0.0, 0.008, 0.0], side, P) == pytest.approx(-P.retry_shift)
+    # pushed along the fingers' closing only, or not seen pushed: no side to prefer
+    assert G.retry_shift(missed, missed + [0.02, 0.001, 0.0], side, P) == 0.0
+    rec = G.RoundRecord(round=0, toss_seed=0, t_start=0.0)
+    G.retry_shift(missed, missed, side, P, rec, 1.5)
+    assert rec.events == [(1.5, "grasp: the last grasp closed on nothing; grasping +0 mm across the fingers; "
+                                "the eyes saw it pushed no way across the fingers, so no shift")]
+
+
+def test_the_floor_error_is_split_along_and_across_the_lean():
+    text = G.floor_error_text(np.array([0.0, 0.7, 0.02]), np.array([-0.02, 0.705, 0.0324]))
+    assert text == "error (truth) 0.021 m: -0.005 along the lean, -0.020 across it"
+
+
+@pytest.mark.parametrize("shift, picked", [(G.GAME.retry_shift, True), (0.0, False)])
+def test_a_ball_the_fingers_closed_beside_is_picked_up_by_a_grasp_shifted_across_them(shift, picked):
+    """Game seed 10, round 29 of 50: the eyes put a ball at rest 0.69 m out 21-26 mm across the
+    fingers from the truth, and each grasp there closed beside it on nothing. The retry goes the way
+    the eyes saw the ball pushed and lifts it; retrying on the same spot is stuck."""
+    game = _game(seed=10, params=dataclasses.replace(G.GAME, retry_shift=shift))
+    rec, states = _play_from_the_floor(game, (-0.163, 0.681, 0.0324))
+    assert any("closed on nothing" in e for _, e in rec.events), rec.events
+    if picked:
+        assert rec.status == G.DONE and rec.floor_recovered and rec.thrown_back, rec.events
+        assert any("grasping +20 mm across the fingers" in e for _, e in rec.events), rec.events
+    else:
+        assert rec.status == G.STUCK and G.cause_kind(rec.cause) == "pick-up failed", rec.events
 
 
 def test_rake_poses_are_none_where_the_fingertips_cannot_reach_the_top():

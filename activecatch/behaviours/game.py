@@ -66,7 +66,9 @@ state has a time-out and a way home:
     branch with room to its joint limits (``to_pick``), the grasp sequence of
     Fig. 3-12 picks it up (``GraspController.grasp``) and the round goes on at
     ``to_zero`` (check with the eyes, toss back); a failed pick-up searches
-    again, ``max_floor_attempts`` in all.
+    again, ``max_floor_attempts`` in all. After fingers that closed on
+    nothing (the ball lay beside them), the next grasp goes across them the
+    way the eyes saw the ball pushed (:func:`retry_shift`).
 ``recover``
     the way home: the hand opens, the arm goes home, and the round ends
     ``stuck`` with its cause. The game goes on with the next round (the human
@@ -100,6 +102,46 @@ from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fl
 
 #: The kinds of a stuck round's cause (summary.json's ``stuck_by_kind``).
 CAUSE_KINDS = ("out of reach", "in a bin", "not found", "pick-up failed", "time-out", "other")
+
+
+def lean_axes(p_world) -> tuple[np.ndarray, np.ndarray]:
+    """The forearm's lean over a floor point, the horizontal unit vector from the base (at world
+    x = y = 0) to it, and the horizontal unit vector across it (the lean turned +90 deg about z):
+    the two axes the fingers close on (``GameParams.ball_across_lean_within``)."""
+    r = math.hypot(p_world[0], p_world[1])
+    lean = np.array([p_world[0] / r, p_world[1] / r, 0.0]) if r > 1e-6 else np.array([1.0, 0.0, 0.0])
+    return lean, np.array([-lean[1], lean[0], 0.0])
+
+
+def floor_error_text(p_found_world, p_ball_world) -> str:
+    """The floor search's error against the truth, in all and split along and across the lean
+    over the point found (``lean_axes``)."""
+    e = np.asarray(p_found_world, float) - np.asarray(p_ball_world, float)
+    e[2] = 0.0
+    lean, across = lean_axes(p_found_world)
+    return (f"error (truth) {np.linalg.norm(e):.3f} m: {e @ lean:+.3f} along the lean, "
+            f"{e @ across:+.3f} across it")
+
+
+def retry_shift(p_missed_world, p_found_world, side, params: "GameParams",
+                rec: "RoundRecord | None" = None, t: float = 0.0) -> float:
+    """How far (m, along the unit vector ``side``, across the closing fingers) to move the next
+    grasp of a ball the last grasp missed: fingers that closed on nothing had the ball beside
+    them and pushed it out sideways. The eyes' two points, where the missed grasp went
+    (``p_missed_world``) and where they see the ball now, share the eyes' error at that spot, so
+    their difference shows which side the ball lies on, though not how far it is
+    (``GameParams.retry_shift``). Said in ``rec``'s events."""
+    pushed = float((np.asarray(p_found_world, float) - np.asarray(p_missed_world, float)) @ np.asarray(side, float))
+    if abs(pushed) < params.retry_push_seen:
+        shift = 0.0
+        why = "; the eyes saw it pushed no way across the fingers, so no shift"
+    else:
+        shift = math.copysign(params.retry_shift, pushed)
+        why = f", the way the eyes saw it pushed by that grasp ({1000 * pushed:+.0f} mm)"
+    if rec is not None:
+        rec.events.append((t, f"grasp: the last grasp closed on nothing; grasping {1000 * shift:+.0f} mm across "
+                              f"the fingers{why}"))
+    return shift
 
 
 def holds_something(q_fingers, params: "GameParams") -> bool:
@@ -224,6 +266,14 @@ class GameParams:
     #: ball 0.29 m from the base away on the descent; across it, balls 0.55-0.8 m out are pushed
     #: inward on the first tries)
     ball_across_lean_within: float = 0.4
+    #: after a grasp whose fingers closed on nothing, the next grasp of the ball goes
+    #: ``retry_shift`` (m) farther across the fingers, the way the eyes saw the ball pushed by
+    #: that grasp, when they saw it pushed at least ``retry_push_seen`` (m) that way (``retry_shift``;
+    #: choose: a ball beside the plates' edge, 15 mm off the fingers' centre line, is pushed out
+    #: sideways, away from it; on seed 10 of a 50-round game the eyes put a ball 0.69 m out 21-26 mm
+    #: across the fingers from the truth three times, and saw it pushed 8 mm on by the first grasp)
+    retry_shift: float = 0.02
+    retry_push_seen: float = 0.004
     #: a floor point is within the arm's floor reach when ``tool_down_ik`` puts the end point within
     #: this of the grasp point (m, choose: 1.6 cm at 0.82 m from the base, where the twin's grasp
     #: still lifts the ball; 3.5 cm at 0.85 m)
@@ -1096,9 +1146,9 @@ class CatchGame:
 
         def found_on_floor(t, res, where):
             """A floor point from the eyes: pick it up, or say it is out of the arm's reach."""
-            ctx["p_floor_world"] = self.feg_to_world(res.p_feg)
-            err = float(np.linalg.norm(ctx["p_floor_world"][:2] - tw.ball_position()[:2]))
-            rec.events.append((t, f"floor search error (truth) {err:.3f} m"))
+            ctx["p_floor_world"] = p_found = self.feg_to_world(res.p_feg)
+            rec.events.append((t, f"floor search: the ball at {np.round(p_found, 3).tolist()} (world); "
+                                  f"{floor_error_text(p_found, tw.ball_position())}"))
             ok, r_base = self.floor_reach(ctx["p_floor_world"])
             bin_name = self.bin_at(ctx["p_floor_world"])
             if ok and bin_name is not None:
@@ -1210,9 +1260,14 @@ class CatchGame:
             gc = GraspController(tw, self.make_controller("pd"))
             try:
                 p_b = np.asarray(ctx["p_floor_world"], float)
-                axis = None
-                if 1e-6 < math.hypot(p_b[0], p_b[1]) < P.ball_across_lean_within:
-                    axis = np.array([p_b[0], p_b[1], 0.0]) / math.hypot(p_b[0], p_b[1])  # the base is at world x = y = 0
+                r_b = math.hypot(p_b[0], p_b[1])
+                lean, across_lean = lean_axes(p_b)
+                across = r_b < P.ball_across_lean_within  # close across the lean, else along it
+                axis = lean if across and r_b > 1e-6 else None  # None: the grasp's default, along the lean
+                side = lean if across else across_lean  # across the closing fingers, along the plates' width
+                missed = ctx.pop("closed_on_nothing", None)
+                if missed is not None:
+                    p_b = p_b + side * retry_shift(missed, p_b, side, P, rec, t)
                 res = gc.grasp(p_b, axis, DEFAULT.ball.radius, descend_tol=P.ball_descend_tol)
             except ValueError as err:
                 res = None
@@ -1245,6 +1300,7 @@ class CatchGame:
             if not holds_something(q_fingers, P):
                 rec.events.append((t, f"grasp: the fingers closed on nothing ({np.round(q_fingers, 2).tolist()} rad; "
                                        f"ball at {np.round(tw.ball_position(), 3).tolist()}, truth)"))
+                ctx["closed_on_nothing"] = np.array(ctx["p_floor_world"], float)
                 return "settle"
             ctx["picked"] = True
             return "to_zero"
