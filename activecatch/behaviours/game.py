@@ -1267,7 +1267,12 @@ class CatchGame:
                 side = lean if across else across_lean  # across the closing fingers, along the plates' width
                 missed = ctx.pop("closed_on_nothing", None)
                 if missed is not None:
-                    p_b = p_b + side * retry_shift(missed, p_b, side, P, rec, t)
+                    p_shifted = p_b + side * retry_shift(missed, p_b, side, P, rec, t)
+                    if self.floor_reach(p_shifted)[0]:
+                        p_b = p_shifted
+                    else:  # at the reach's edge: a grasp there would end the round out of reach
+                        rec.events.append((t, "grasp: the shifted point is beyond the floor reach; "
+                                              "grasping where the eyes see the ball"))
                 res = gc.grasp(p_b, axis, DEFAULT.ball.radius, descend_tol=P.ball_descend_tol)
             except ValueError as err:
                 res = None
