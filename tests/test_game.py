@@ -393,6 +393,48 @@ def test_a_ball_picked_up_off_centre_is_set_down_and_picked_up_again_centred():
     assert rec.closest_to_thrower_m is not None and rec.closest_to_thrower_m < 1.0
 
 
+def test_a_ball_picked_up_at_the_fingers_edges_is_set_down_before_the_swing_to_the_zero_pose():
+    """Game seed 21, round 20 of 50: the eyes put a ball at rest 0.29 m out 33 mm from the truth, and the
+    grasp lifted it pinched at the fingers' edges (their mean angle -4.6 deg); the swing up to the zero
+    pose threw it 0.74 m out, beyond the floor reach, and the round was stuck. Read right after the lift,
+    as after a catch, the fingers send it to be set down and picked up again."""
+    game = _game(seed=21)
+    rec, states = _play_from_the_floor(game, (0.2044, -0.2029, 0.0324))
+    assert rec.status == G.DONE, rec.events
+    assert rec.set_down and any("hold the ball at their edges" in e for _, e in rec.events), rec.events
+    first_pick = states.index("pick")
+    assert states[first_pick + 1] == "set_down"  # not the swing to the zero pose first
+    assert states.count("pick") == 2 and rec.floor_recovered and rec.verified_in_hand and rec.thrown_back
+
+
+def test_the_open_hand_is_clear_of_a_bin_wall_only_when_its_fingers_close_along_it():
+    game = _game()
+    x_wall, y_face = -0.30, -0.41  # on bin1's +y wall (scene.xml: x -0.49..-0.21, its face at y -0.41), off bin2
+    p = np.array([x_wall, y_face + 0.06, DEFAULT.ball.radius])  # 6 cm in front of the face
+    toward, along = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])  # the plates' width axes
+    assert not game.open_hand_clear(p, toward)  # fingers closing along y open into the wall
+    assert game.open_hand_clear(p, along)  # closing along x, the open hand's width (4 cm a side) fits
+    assert not game.open_hand_clear(p + [0.0, -0.025, 0.0], along)  # 3.5 cm from the face it does not
+    assert all(game.open_hand_clear(np.array([0.5, 0.0, 0.03]), np.array([math.cos(a), math.sin(a), 0.0]))
+               for a in np.linspace(0.0, math.pi, 7))  # open foam in front of the base
+
+
+@pytest.mark.parametrize("xy, picked", [((-0.2153, -0.3632), True), ((-0.5807, -0.3802), False)])
+def test_a_ball_beside_a_bin_is_grasped_with_the_fingers_closing_along_its_wall(xy, picked):
+    """Where forced misses left balls at rest 0.42-0.69 m out, 4.5-8 cm from a bin's wall, the open fingers met
+    the wall on every descent (three 'timeout: descend' and the round stuck). Turned to close along the wall,
+    the grasp picks the ball up; between two bins, where no way is clear, the round says so at once."""
+    game = _game()
+    rec, states = _play_from_the_floor(game, (*xy, 0.0324))
+    if picked:
+        assert rec.status == G.DONE and rec.floor_recovered and rec.thrown_back, rec.events
+        assert any("to close along a bin's wall" in e for _, e in rec.events)
+        assert not any("timeout: descend" in e for _, e in rec.events)
+    else:
+        assert rec.status == G.STUCK and "pick" not in states, rec.events
+        assert "beside a sorting bin" in rec.cause and G.cause_kind(rec.cause) == "in a bin"
+
+
 def test_a_retry_after_a_grasp_that_closed_on_nothing_goes_the_way_the_ball_was_pushed():
     side = np.array([0.0, 1.0, 0.0])
     missed = np.array([0.1, 0.6, 0.02])

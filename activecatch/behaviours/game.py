@@ -28,11 +28,13 @@ state has a time-out and a way home:
     ball there (eqs. 3.20-3.22); within ``verify_radius`` of the end point it
     is in the hand.
 ``set_down`` (not in the thesis)
-    a ball caught off-centre across the fingers' width is pinched at their
-    edges (the finger encoders: the fingers close past ``edge_grip_q``, read
-    once the catch is decided and again at the eyes' check) and the move to
-    the zero pose or the throw's swing would pull it out: the arm sets it down
-    on the foam and the floor states below pick it up again, centred by the grasp.
+    a ball caught or picked up off-centre across the fingers' width is pinched
+    at their edges (the finger encoders: the fingers close past
+    ``edge_grip_q``, read once the catch is decided or the pick-up has lifted
+    the ball, and again at the eyes' check) and the move to the zero pose or
+    the throw's swing would pull it out: the arm sets it down on the foam and
+    the floor states below pick it up again, centred by the grasp. So is a ball
+    the eyes' check finds held toward one finger (``across_grip_q``).
 ``throw``, ``flight``
     the arm turns to face the thrower, leans back and swings forward in joint
     space, and the Talon opens so the ball leaves on a path to the thrower's
@@ -68,7 +70,11 @@ state has a time-out and a way home:
     ``to_zero`` (check with the eyes, toss back); a failed pick-up searches
     again, ``max_floor_attempts`` in all. After fingers that closed on
     nothing (the ball lay beside them), the next grasp goes across them the
-    way the eyes saw the ball pushed (:func:`retry_shift`).
+    way the eyes saw the ball pushed (:func:`retry_shift`). Beside a sorting
+    bin the fingers close along its wall, not into it
+    (:meth:`CatchGame.ball_grasp_axes`); where they would meet a wall
+    whichever way they closed, the round ends stuck, said so. A pick-up that
+    lifts the ball pinched at the fingers' edges sets it down (``set_down``).
 ``recover``
     the way home: the hand opens, the arm goes home, and the round ends
     ``stuck`` with its cause. The game goes on with the next round (the human
@@ -218,7 +224,11 @@ class GameParams:
     #: out: it is set down on the foam and picked up again, centred (choose, measured in the twin over
     #: 50 rounds: at the eyes' check balls within 19 mm of the centre hold the fingers at 1.0-1.35 deg,
     #: balls 21-27 mm off at -0.9 to 0.8 deg, and all four below 0.6 deg slipped out in the swing and
-    #: fell short; just after the catch, 0.5-1.6 deg within 19 mm, -3.3 to 0.5 deg at 22-33 mm)
+    #: fell short; just after the catch, 0.5-1.6 deg within 19 mm, -3.3 to 0.5 deg at 22-33 mm; just after a
+    #: floor pick-up's lift, over 37 pick-ups in 40 forced-miss rounds (game seeds 1-4): 1.1-1.2 deg for 25
+    #: balls held centred and 5.7-10.8 deg for 12 held off-centre along the closing, and -4.6 deg for one
+    #: pinched at the edges, which the swing to the zero pose threw 0.74 m out, beyond the floor reach
+    #: (game seed 21, round 20))
     edge_grip_q: float = math.radians(0.6)
     #: a held ball with the fingers' angles this far apart (rad) sits off-centre toward one finger and
     #: is set down and picked up again too (choose, measured in the twin: a ball picked from the floor
@@ -231,6 +241,11 @@ class GameParams:
     set_down_world: tuple[float, float] = (0.5, 0.0)
     #: the held ball's lowest point above the foam when the fingers let it go (m, choose)
     set_down_height: float = 0.04
+    #: the move from where the ball was found off-centre to above ``set_down_world`` (s, choose: from the
+    #: zero pose the joint move swings the hand out to 0.83 m from the base; a ball pinched at the fingers'
+    #: edges (-2.9 deg) slipped out and came to rest 0.43 m past the spot, beyond the floor reach, in 2 s,
+    #: and 0.34 m past it in 3 s, and was held in 4 s: game seed 21, round 45)
+    set_down_time: float = 4.0
     toss_delay: float = 0.3  # s from "found" to the thrower starting the swing (choose)
     settle_time: float = 1.2  # s for a missed ball to come to rest before the floor search (choose)
     # state time-outs, s (choose: each a few times what the state needs in the twin)
@@ -240,7 +255,7 @@ class GameParams:
     to_zero_timeout: float = 4.0
     verify_timeout: float = 2.0
     throw_timeout: float = 5.0
-    set_down_timeout: float = 8.0
+    set_down_timeout: float = 10.0
     flight_timeout: float = 3.0
     floor_search_timeout: float = 70.0
     arm_away_timeout: float = 4.0
@@ -266,6 +281,15 @@ class GameParams:
     #: ball 0.29 m from the base away on the descent; across it, balls 0.55-0.8 m out are pushed
     #: inward on the first tries)
     ball_across_lean_within: float = 0.4
+    #: the open hand's footprint on the floor round a ball, which must be clear of the sorting bins'
+    #: walls (0.14 m high, above the open fingers' tips) for the grasp's descent: half its length
+    #: along the closing fingers and half its width across them (m; talon.xml: the fingers pivot
+    #: 0.035 m off the palm's axis and, open at 70 deg, reach 0.135 m out; the housing's radius is
+    #: 0.034 m; each with ~6 mm for the eyes' error). Where the fingers would close into a wall the
+    #: grasp turns them to close along it (:meth:`CatchGame.clear_width_axis`): in forced-miss games
+    #: the open fingers met bin walls 4.5-8 cm from balls 0.42-0.69 m out, three descents in a row
+    open_hand_half_length: float = 0.14
+    open_hand_half_width: float = 0.04
     #: after a grasp whose fingers closed on nothing, the next grasp of the ball goes
     #: ``retry_shift`` (m) farther across the fingers, the way the eyes saw the ball pushed by
     #: that grasp, when they saw it pushed at least ``retry_push_seen`` (m) that way (``retry_shift``;
@@ -584,7 +608,7 @@ class RoundRecord:
     miss_mode: str | None = None
     floor_searches: int = 0
     floor_recovered: bool = False
-    set_down: bool = False  # a caught ball held at the fingers' edges was set down and picked up again
+    set_down: bool = False  # a ball held off-centre (at the fingers' edges, or toward one) was set down and picked up again
     rakes: int = 0  # strokes that rolled a ball lying out of the floor reach toward it
     verified_in_hand: bool = False
     thrown_back: bool = False
@@ -634,6 +658,7 @@ class CatchGame:
         #: floor points over the reach (the away pose's test when the eyes saw nothing)
         self.reach_grid = [np.array([r * math.cos(a), r * math.sin(a), DEFAULT.ball.radius])
                            for r in (0.3, 0.55, 0.8) for a in np.linspace(-math.pi, math.pi, 12, endpoint=False)]
+        self._walls: list[tuple[np.ndarray, np.ndarray]] | None = None  # the bins' walls (_bin_walls)
         self._arm_fn: Callable | None = None
         self._hand_fn: Callable | None = self.talon.update
         self._eyes_fn: Callable | None = None
@@ -721,6 +746,76 @@ class CatchGame:
 
     def feg_to_world(self, p_feg) -> np.ndarray:
         return DEFAULT.room.wam_to_world(self.cal.R @ np.asarray(p_feg, float) + self.cal.t)
+
+    def _bin_walls(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The sorting bins' walls (3.5; ``models/scene.xml``) as boxes on the floor: (world centre
+        x y, half sizes x y), from the model's geoms (the bins are fixed to the world, axis-aligned)."""
+        if self._walls is None:
+            import mujoco
+
+            m, d = self.twin.model, self.twin.data
+            walls = []
+            for k in range(1, 5):
+                b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"bin{k}")
+                for g in range(m.ngeom) if b >= 0 else ():
+                    if m.geom_bodyid[g] == b and m.geom_size[g][2] > 0.02:  # the walls, not the floor plate
+                        walls.append((np.array(d.geom_xpos[g][:2]), np.array(m.geom_size[g][:2])))
+            self._walls = walls
+        return self._walls
+
+    def open_hand_clear(self, p_world, width_axis) -> bool:
+        """Whether the open hand's footprint over the floor point ``p_world`` (a rectangle,
+        ``GameParams.open_hand_half_length`` along the closing fingers, ``open_hand_half_width``
+        along ``width_axis``, the plates' width) misses every bin wall: a separating-axis test
+        of two rectangles on the floor."""
+        P = self.params
+        w = np.asarray(width_axis, float)[:2] / math.hypot(width_axis[0], width_axis[1])
+        c = np.array([-w[1], w[0]])  # the closing direction
+        p = np.asarray(p_world, float)[:2]
+        for centre, half in self._bin_walls():
+            d = centre - p
+            for axis in (np.array([1.0, 0.0]), np.array([0.0, 1.0]), c, w):
+                r_hand = P.open_hand_half_length * abs(c @ axis) + P.open_hand_half_width * abs(w @ axis)
+                r_wall = half[0] * abs(axis[0]) + half[1] * abs(axis[1])
+                if abs(d @ axis) > r_hand + r_wall:
+                    break  # separated
+            else:
+                return False
+        return True
+
+    def clear_width_axis(self, p_world, width_axis) -> tuple[np.ndarray, float] | None:
+        """(the plates' width axis for a grasp at ``p_world``, its turn from ``width_axis`` in deg):
+        ``width_axis`` itself where the open hand is clear of the bins' walls there
+        (:meth:`open_hand_clear`), else the nearest to it, in steps of 15 deg either way, that is
+        (the fingers close along the wall rather than into it); None where none is."""
+        w = np.asarray(width_axis, float)
+        for step in range(0, 7):
+            for sign in ((1.0,) if step in (0, 6) else (1.0, -1.0)):
+                turn = sign * 15.0 * step
+                ca, sa = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+                cand = w if step == 0 else np.array([ca * w[0] - sa * w[1], sa * w[0] + ca * w[1], 0.0])
+                if self.open_hand_clear(p_world, cand):
+                    return cand, turn
+        return None
+
+    def ball_grasp_axes(self, p_world) -> tuple[np.ndarray | None, np.ndarray | None, float]:
+        """How the fingers close on a ball at ``p_world`` (world, on the floor): (the axis for
+        ``GraspController.grasp``, None for its default of closing along the forearm's lean;
+        the plates' width axis, across the closing fingers; the turn in deg from the lean's rule,
+        ``GameParams.ball_across_lean_within``, to close along a bin's wall, 0 for none,
+        :meth:`clear_width_axis`). (None, None, 0) where the open fingers meet a wall whichever
+        way they close."""
+        p = np.asarray(p_world, float)
+        r = math.hypot(p[0], p[1])
+        lean, across_lean = lean_axes(p)
+        across = r < self.params.ball_across_lean_within  # close across the lean, else along it
+        axis = lean if across and r > 1e-6 else None
+        side = lean if across else across_lean
+        clear = self.clear_width_axis(p, side)
+        if clear is None:
+            return None, None, 0.0
+        width, turn = clear
+        return (axis, side, 0.0) if turn == 0.0 else (width, width, turn)
 
     def bin_at(self, p_world, margin: float = DEFAULT.ball.radius) -> str | None:
         """The sorting bin (3.5; the lab's layout, ``models/scene.xml``) whose footprint, grown
@@ -1100,7 +1195,7 @@ class CatchGame:
             q_low = None if q_above is None else tool_down_ik(p_low, q_above)[0]
             ctx["set_down_q"], ctx["set_down_stage"] = (q_above, q_low), "above"
             if q_above is not None:
-                self.move_arm(q_above, 2.0)
+                self.move_arm(q_above, P.set_down_time)
 
         def set_down_poll(t):
             q_above, q_low = ctx["set_down_q"]
@@ -1154,6 +1249,9 @@ class CatchGame:
             if ok and bin_name is not None:
                 return m.fail(t, f"ball in (or against) a sorting bin ({bin_name}, {r_base:.2f} m from the base): "
                                  f"the hand cannot get down past its walls")
+            if ok and self.ball_grasp_axes(ctx["p_floor_world"])[1] is None:
+                return m.fail(t, f"ball beside a sorting bin ({r_base:.2f} m from the base): the open fingers "
+                                 f"meet its wall whichever way they close")
             # a descent that stopped short of a ball the reach test let through (at the reach's edge the
             # lower finger meets the foam first, farther out in some directions than others): rake it in
             short = ctx.pop("descent_short", False)
@@ -1260,11 +1358,11 @@ class CatchGame:
             gc = GraspController(tw, self.make_controller("pd"))
             try:
                 p_b = np.asarray(ctx["p_floor_world"], float)
-                r_b = math.hypot(p_b[0], p_b[1])
-                lean, across_lean = lean_axes(p_b)
-                across = r_b < P.ball_across_lean_within  # close across the lean, else along it
-                axis = lean if across and r_b > 1e-6 else None  # None: the grasp's default, along the lean
-                side = lean if across else across_lean  # across the closing fingers, along the plates' width
+                axis, side, turn = self.ball_grasp_axes(p_b)
+                if side is None:
+                    raise ValueError("the open fingers meet a bin's wall whichever way they close")
+                if turn:
+                    rec.events.append((t, f"grasp: the fingers turned {turn:+.0f} deg to close along a bin's wall"))
                 missed = ctx.pop("closed_on_nothing", None)
                 if missed is not None:
                     p_shifted = p_b + side * retry_shift(missed, p_b, side, P, rec, t)
@@ -1308,6 +1406,9 @@ class CatchGame:
                 ctx["closed_on_nothing"] = np.array(ctx["p_floor_world"], float)
                 return "settle"
             ctx["picked"] = True
+            # as after a catch (decide): the swing up to the zero pose would pull out a ball held at the edges
+            if not rec.set_down and held_at_edges(t, q_fingers, P, rec):
+                return "set_down"
             return "to_zero"
 
         # the way home ------------------------------------------------------------------------------
