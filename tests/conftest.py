@@ -21,10 +21,22 @@ settings.load_profile("activecatch")
 RAY_GROUP = "ray"
 
 
+#: module fixtures that take seconds to build, and the xdist group of every test that uses one: one worker runs
+#: them all, so each is built once (a fixture that a Ray test uses goes with the Ray group)
+SHARED_FIXTURE_GROUPS = {
+    "two_campaigns": RAY_GROUP,  # tests/test_campaign.py
+    "budget_run": RAY_GROUP,  # tests/test_estimation_budget.py
+    "calibration_cases": "calibration_cases",  # tests/test_calibrate_experiment.py
+}
+
+
 def pytest_collection_modifyitems(items):
     for item in items:
-        if "local_ray" in item.fixturenames:
-            item.add_marker(pytest.mark.xdist_group(RAY_GROUP))
+        groups = {RAY_GROUP} if "local_ray" in item.fixturenames else set()
+        groups |= {SHARED_FIXTURE_GROUPS[name] for name in item.fixturenames if name in SHARED_FIXTURE_GROUPS}
+        assert len(groups) <= 1, f"{item.nodeid} would need two xdist groups: {sorted(groups)}"
+        if groups:
+            item.add_marker(pytest.mark.xdist_group(groups.pop()))
 
 
 @pytest.fixture(scope="module")

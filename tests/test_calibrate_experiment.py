@@ -65,7 +65,7 @@ def test_wam_ik_reaches_every_calibration_point_within_limits():
 
 
 @pytest.fixture(scope="module")
-def cases():
+def calibration_cases():
     out = {}
     for name, e in (("level", FegErrors.none()),
                     ("tilted", FegErrors(misalignment=pitch_misalignment(1, math.radians(1.0))))):
@@ -74,8 +74,8 @@ def cases():
     return out
 
 
-def test_zero_errors_recover_the_true_transform(cases):
-    record, fits = cases["level"]
+def test_zero_errors_recover_the_true_transform(calibration_cases):
+    record, fits = calibration_cases["level"]
     assert record["status"] == ["centred"] * len(POINTS)
     R_true, t_true = calibrate.true_transform()
     for key in ("planar", "rigid"):
@@ -92,9 +92,9 @@ def test_zero_errors_recover_the_true_transform(cases):
     assert np.abs(record["p_wam"] - record["p_wam_true"]).max() < 2e-4
 
 
-def test_planar_fit_degrades_with_one_eye_1_deg_off_parallel_and_rigid_does_not(cases):
-    _, level = cases["level"]
-    _, tilted = cases["tilted"]
+def test_planar_fit_degrades_with_one_eye_1_deg_off_parallel_and_rigid_does_not(calibration_cases):
+    _, level = calibration_cases["level"]
+    _, tilted = calibration_cases["tilted"]
     assert tilted["planar"]["sse_m2"] > 10.0 * tilted["rigid"]["sse_m2"]
     assert tilted["planar"]["mean_error_m"] > 3.0 * level["planar"]["mean_error_m"]
     assert tilted["rigid"]["mean_error_m"] < 1e-3

@@ -11,6 +11,7 @@ import pytest
 
 from activecatch.cli import main
 from activecatch.experiments.calibrate import CALIBRATION_POINTS
+from activecatch.experiments.eye_control import THESIS_REGIME
 from conftest import SpyStop, children, gone, wait_until
 
 
@@ -377,7 +378,7 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     import signal
 
     out = tmp_path / "c"
-    args = ["campaign", "--tosses", "40", "--seed", "4", "--workers", "2", "--out", str(out)]
+    args = ["campaign", "--tosses", "10", "--seed", "4", "--workers", "2", "--out", str(out)]
     # A foreground job's Ctrl-C disposition: a shell starts a background job (the suite run with `&`) with
     # SIGINT ignored, its children inherit that, and Python then sets no KeyboardInterrupt handler.
     proc = subprocess.Popen([sys.executable, "-m", "activecatch.cli", *args], stdout=subprocess.PIPE,
@@ -394,10 +395,10 @@ def test_ctrl_c_stops_a_campaign_with_one_line_and_it_resumes(tmp_path, capsys):
     assert said[0].startswith("activecatch campaign: stopped") and "--resume" in said[0]
     assert wait_until(lambda: all(gone(w) for w in workers)), "a process of the run was left behind"
     kept = lines.read_bytes().count(b"\n")
-    assert 1 <= kept < 40
+    assert 1 <= kept < 10
     assert main(args + ["--resume"]) == 0
     assert f"kept {kept} tosses of the earlier run" in capsys.readouterr().out
-    assert lines.read_bytes().count(b"\n") == 40
+    assert lines.read_bytes().count(b"\n") == 10
 
 
 #: every experiment that throws no seeded tosses, cut down to seconds (keywords of its ``run``)
@@ -405,7 +406,7 @@ CUT_DOWN = {
     "floor-map": {"n": 2, "calibration_squares": False, "timeout": 2.0},
     "calibrate": {"points_wam": CALIBRATION_POINTS[:5]},
     "eye-control": {"trajectories": ("3.17",), "omegas": (5.0,), "duration": 1.5, "settle": 0.5,
-                    "tune_track_duration": 0.5},
+                    "gains": THESIS_REGIME, "thesis_regime": False},  # the gains' tuning: tests/test_eye_control.py
     "delay": {"frequencies": (2.0,), "duration": 1.5},
     "tracking-limit": {"speeds": (2.0, 6.0)},
     "grasp-sort": {"objects": 1, "video": False},
