@@ -204,6 +204,43 @@ def test_the_improved_policy_closes_a_tick_earlier_on_a_ball_that_meets_the_hand
         replace(improved, early_close_speed=-1.0)
 
 
+def test_the_improved_policy_closes_later_on_a_ball_that_comes_down_the_fingers():
+    """A toss from 3.0-3.5 m (toss 6 of development campaign seed 11) caught at the far edge of the
+    workspace, 0.95 m out, where the stretched arm's forearm points toward the ball: the ball comes in
+    within 50 deg of the forearm axis, from the finger tips toward the palm. Closed on time (here a tick
+    early, as it also comes in fast), the tips close before it is past them: it strikes one ~15 ms before
+    the catch time and passes through the fingers. Closed 20 ms later (steep_close_angle, steep_close_delay),
+    it is caught."""
+    import math
+
+    from activecatch.behaviours.catching import IMPROVED_CLOSE_LEAD, STEEP_CLOSE_DELAY
+    from activecatch.experiments.campaign import toss_seed
+    from activecatch.experiments.toss_speed import band_thrower
+
+    improved = policy("improved")
+    assert improved.steep_close_angle == pytest.approx(math.radians(50.0)) and improved.steep_close_delay == 0.02
+    assert policy("thesis").steep_close_angle is None
+    seed, far = toss_seed(11, 6), band_thrower("3.0-3.5m")
+    rec = simulate_catch(seed, "improved", record=False, thrower=far)
+    s = summarise(rec)
+    assert rec.caught and math.hypot(*s["catch_point_wam"][:2]) > 0.9
+    # the delay, never early (the catch time moves a little with the plan of the tick that closes)
+    lead = rec.log.t_catch - rec.log.t_close
+    assert IMPROVED_CLOSE_LEAD - STEEP_CLOSE_DELAY - 0.01 < lead < IMPROVED_CLOSE_LEAD - STEEP_CLOSE_DELAY + 1e-9
+    on_time = simulate_catch(seed, "improved", record=False, thrower=far,
+                             policy_obj=replace(improved, steep_close_angle=None))
+    f = summarise(on_time)
+    assert f["failure_mode"] == "passed through the fingers"
+    contact = f["first_hand_contact"]
+    assert contact["part"].endswith("_tip") and contact["between_fingers"]
+    assert -0.02 < contact["after_catch_time_s"] < -0.01
+    assert on_time.log.t_catch - on_time.log.t_close >= IMPROVED_CLOSE_LEAD
+    for bad in ({"steep_close_angle": 0.0}, {"steep_close_angle": 4.0}, {"steep_close_delay": -0.01},
+                {"steep_close_delay": improved.close_lead}):
+        with pytest.raises(ValueError):
+            replace(improved, **bad)
+
+
 @pytest.mark.parametrize("name", ["improved", "thesis"])
 def test_a_toss_beyond_reach_is_judged_uncatchable_and_the_arm_turns_home(name):
     """Aimed 1.35-1.45 m from the base, beyond the ~1 m outer sphere (4.4.1): stepping back

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from activecatch.config import WamLimits
 from activecatch.kinematics.wam import frames
 from activecatch.planning.talon import (
+    approach_angle,
     close_command_time,
     closing_direction_wam,
     fold_half_turn,
@@ -113,6 +114,39 @@ def test_matches_the_twin_fingers():
         c = base.xmat.reshape(3, 3).T @ (d / np.linalg.norm(d))  # world to WAM frame
         np.testing.assert_allclose(c, closing_direction_wam(q, theta), atol=1e-9)
         assert abs(c @ v) < 1e-8 * np.linalg.norm(v)
+
+
+def test_approach_angle_is_measured_from_the_way_into_the_palm():
+    # q = 0: frame 4 is the base frame, the forearm axis z4 = +z_wam, the palm toward -z4
+    q = np.zeros(4)
+    for v, angle in (([0.0, 0.0, -3.0], 0.0), ([2.0, 0.0, 0.0], math.pi / 2), ([0.0, -1.0, 0.0], math.pi / 2),
+                     ([0.0, 0.0, 1.0], math.pi), ([1.0, 0.0, -1.0], math.pi / 4), ([0.0, 1.0, 1.0], 3 * math.pi / 4)):
+        assert approach_angle(q, v) == pytest.approx(angle, abs=1e-15), v
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = rng.uniform(LO, HI)
+        v = rng.normal(0.0, 2.0, 3)
+        z4 = frames(q)[4][:3, 2]
+        assert approach_angle(q, v) == pytest.approx(math.acos(-(v @ z4) / np.linalg.norm(v)), abs=1e-9)
+        assert approach_angle(q, -2.5 * z4) == pytest.approx(0.0, abs=1e-7)
+        assert approach_angle(q, np.cross(z4, v)) == pytest.approx(math.pi / 2, abs=1e-9)
+
+
+def test_the_approach_angle_of_a_ball_moving_from_the_grasp_centre_to_the_twin_palm_is_zero():
+    """In the twin (models/talon.xml) the palm plate lies down the forearm axis from the grasp centre."""
+    mujoco = pytest.importorskip("mujoco")
+    model = mujoco.MjModel.from_xml_path(str(Path(__file__).resolve().parents[1] / "activecatch" / "models" / "wam.xml"))
+    data = mujoco.MjData(model)
+    adr = [model.jnt_qposadr[model.joint(n).id] for n in ("wam_j1", "wam_j2", "wam_j3", "wam_j4", "talon_forearm")]
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        q = rng.uniform(LO, HI)
+        data.qpos[:] = 0.0
+        data.qpos[adr] = np.append(q, rng.uniform(-1.5, 1.5))
+        mujoco.mj_kinematics(model, data)
+        d = data.geom("talon_palm_plate").xpos - data.site("talon_grasp_centre").xpos
+        d_wam = data.site("wam_base").xmat.reshape(3, 3).T @ d
+        assert approach_angle(q, d_wam) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_close_command_timing():

@@ -74,7 +74,7 @@ from activecatch.planning.paths import (
     post_catch_lowest_z,
 )
 from activecatch.planning.hand_orientation import SwivelPath, joint_desired_with_swivel, palm_posture
-from activecatch.planning.talon import forearm_angle
+from activecatch.planning.talon import approach_angle, forearm_angle
 
 
 COLOUR_TRAININGS = ("one_pose", "volume")
@@ -130,6 +130,12 @@ class CatchPolicy:
     # the ball is to meet the hand at least this fast, (1 - alpha) |v_catch| in m/s, it goes out one tick earlier:
     # never late, up to a tick early (not in the thesis; None: never)
     early_close_speed: float | None = None
+    # where the ball is to come down the fingers from their tips, its path relative to the hand within this
+    # angle (rad) of the forearm axis (planning.talon.approach_angle), the close goes out steep_close_delay (s)
+    # later instead, and never early: the tips, bent inward to cage the ball, close across its way in
+    # (models/talon.xml). Not in the thesis; None: never
+    steep_close_angle: float | None = None
+    steep_close_delay: float = 0.0
     min_fit_points: int = 6  # fit points before the catch point is trusted (4.3)
     eye_path_weight: float = 0.5  # weight of the fit in the eyes' reference (4.2.2)
     eye_path_after_points: int = 10
@@ -233,6 +239,10 @@ class CatchPolicy:
             raise ValueError("finger_open_fraction must lie in (0, 1]")
         if self.early_close_speed is not None and not self.early_close_speed >= 0.0:
             raise ValueError(f"early_close_speed must be non-negative (or None), got {self.early_close_speed!r}")
+        if self.steep_close_angle is not None and not 0.0 < self.steep_close_angle <= math.pi:
+            raise ValueError(f"steep_close_angle must lie in (0, pi] rad (or be None), got {self.steep_close_angle!r}")
+        if not 0.0 <= self.steep_close_delay < self.close_lead:
+            raise ValueError(f"steep_close_delay must lie in [0, close_lead) s, got {self.steep_close_delay!r}")
 
 
 #: A waiting pose for ``palm_swivel``: within 3 mm of the twin's home end point (WAM_HOME = (0, 0.4, 0, 1.6)) with
@@ -244,6 +254,11 @@ IMPROVED_CLOSE_LEAD = 0.5 * DEFAULT.talon.finger_close_time
 #: the least lead of a catch the improved policy plans: its close command, which ``Catcher.arm_update`` checks from
 #: the arm tick after the first plan, still goes out on time (the thesis's 0.3 s, 4.4.2, is the policy ``thesis``'s)
 IMPROVED_MIN_LEAD = IMPROVED_CLOSE_LEAD + 1.0 / DEFAULT.rates.arm_control_hz
+
+#: the improved policy's ``steep_close_angle``: the ball's path relative to the hand within 50 deg of the forearm axis
+STEEP_CLOSE_ANGLE = math.radians(50.0)
+#: and its ``steep_close_delay``: four 200 Hz arm ticks
+STEEP_CLOSE_DELAY = 0.02
 
 POLICIES: dict[str, CatchPolicy] = {
     # as written in the thesis
@@ -303,6 +318,12 @@ POLICIES: dict[str, CatchPolicy] = {
     # tosses of the thesis's thrower keep their lines and all 300 their outcome (3 m/s: 142, 144, 283 lines; 4 m/s:
     # 138, 144). Every close one tick earlier (close_lead 0.17) catches 142 and 142 but loses 3 of those 300
     # (the slow balls then meet a finger tip), and one tick later 92 of 150 at 12-18 deg
+    # Then (session 27, toss-speed 3.0-3.5 m): caught at the far edge of the workspace, the stretched arm's forearm
+    # points toward the ball, which comes down the fingers from their tips and strikes a closing tip ~15 ms before
+    # the catch time. Development seed 11, 150 tosses: the 8 with the plan's approach (planning.talon.approach_angle)
+    # within 54 deg of the forearm axis all missed, and all but 2 of the rest were caught. Closed later where it is
+    # within 50 deg (steep_close_angle), 138 of 150 with the eyes -> 143 (5 ms later), 144 (10 ms), 145 (15 and
+    # 20 ms); seed 10, 141 -> 141, 142, 143, 144. 20 ms (steep_close_delay), nothing lost in either band
     "improved": CatchPolicy("improved", eyes=IMPROVED_EYES, fit="drag", triangulation="rays",
                             colour_training="volume", calibration="planar_joints", stop_clearance=0.2,
                             trigger="offsets_or_free_fall",
@@ -310,7 +331,8 @@ POLICIES: dict[str, CatchPolicy] = {
                             final_path_hold=0.3, final_correction=True, catch_adaptation_gain=1.0,
                             forearm_posture="catch", forearm_until_catch=True,
                             finger_open_fraction=0.5, close_lead=IMPROVED_CLOSE_LEAD, alpha_max=0.7,
-                            early_close_speed=3.5,
+                            early_close_speed=3.5, steep_close_angle=STEEP_CLOSE_ANGLE,
+                            steep_close_delay=STEEP_CLOSE_DELAY,
                             planner=CatchPointParams(limits=WorkspaceLimits(inner_radius=0.45),
                                                      frozen_limits=WorkspaceLimits(), min_lead=IMPROVED_MIN_LEAD)),
 }
@@ -811,12 +833,19 @@ class Catcher:
 
     def _close_lead(self, t: float, plan: CatchPlan) -> float:
         """How long before the catch time the close command is due at this arm tick (4.6): the policy's
-        lead, and with ``early_close_speed`` one arm tick more when the ball is to meet the hand that fast."""
+        lead; ``steep_close_delay`` less when the ball is to come down the fingers (``steep_close_angle``);
+        else, with ``early_close_speed``, one arm tick more when the ball is to meet the hand that fast."""
         pol = self.policy
-        if pol.early_close_speed is None or self._t_arm is None:
+        if self._t_arm is None or (pol.early_close_speed is None and pol.steep_close_angle is None):
             return pol.close_lead
-        fast = float(np.linalg.norm(self._relative_velocity(plan))) >= pol.early_close_speed
-        return pol.close_lead + (t - self._t_arm if fast else 0.0)
+        v_rel = self._relative_velocity(plan)
+        if pol.steep_close_angle is not None:
+            q_catch = self._q_forearm if self._q_forearm is not None else self._q_d  # the forearm's posture
+            if approach_angle(q_catch, v_rel) < pol.steep_close_angle:
+                return pol.close_lead - pol.steep_close_delay
+        if pol.early_close_speed is not None and float(np.linalg.norm(v_rel)) >= pol.early_close_speed:
+            return pol.close_lead + (t - self._t_arm)
+        return pol.close_lead
 
     def hand_update(self, t: float) -> None:
         """The 400 Hz Talon set-point block."""

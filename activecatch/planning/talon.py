@@ -57,6 +57,15 @@ def velocity_in_hand_frame(q_wam, v_wam) -> np.ndarray:
 _LAST_V_EE: tuple = (None, None)
 
 
+def approach_angle(q_wam, v_rel_wam) -> float:
+    """The angle (rad, in [0, pi]) between the ball's motion relative to the hand, ``v_rel_wam``
+    (WAM frame), and the way into the palm, -z of frame 4 (B.13): 0 for a ball coming down the
+    fingers from their tips, pi/2 for one coming in from the side, across the finger plates'
+    width. Not in the thesis."""
+    v_ee = velocity_in_hand_frame(q_wam, v_rel_wam)
+    return math.atan2(math.hypot(v_ee[0], v_ee[1]), -v_ee[2])
+
+
 def forearm_angle(q_wam, v_wam, *, min_projected_speed: float = 1e-3, fallback: float = 0.0) -> float:
     """Desired Talon forearm angle (rad, in [-pi/2, pi/2]) so the fingers close
     perpendicular to the ball's velocity v_wam at arm posture q_wam (4.6, B.14,
