@@ -818,18 +818,21 @@ class Catcher:
         # the Talon: fingers across the ball's path (4.6), from the catch velocity
         turning = ("catching", "closing") if pol.forearm_until_catch else ("catching",)
         if self.phase in turning and self._plan is not None and self._plan.v_catch is not None:
-            if self._q_catch is not None:
-                q_catch = self._q_catch
-            elif pol.forearm_posture == "catch" and self._path is not None and pol.path == "cubic":
-                if changed or self._q_forearm is None:
-                    self._q_forearm = self._posture_at(t, self._plan.t_catch)
-                q_catch = self._q_forearm
-            else:
-                q_catch = self._q_d
-            self._forearm = forearm_angle(q_catch, self._plan.v_catch, fallback=self._forearm)
+            if self._q_catch is None and pol.forearm_posture == "catch" and self._path is not None \
+                    and pol.path == "cubic" and (changed or self._q_forearm is None):
+                self._q_forearm = self._posture_at(t, self._plan.t_catch)
+            self._forearm = forearm_angle(self._hand_posture(), self._plan.v_catch, fallback=self._forearm)
             self.talon.set_forearm(self._forearm)
         self.log.arm.append((t, self._p_d.copy(), wam_kin.endpoint(s.q), self._v_d.copy(), self._a_d.copy()))
         self._t_arm = t
+
+    def _hand_posture(self) -> np.ndarray:
+        """The arm posture the Talon's angles are worked out for (4.6): the swivel's planned posture at
+        the catch (``palm_swivel``), else the one the forearm was last turned for (``forearm_posture``
+        "catch"), else the present desired posture (B.2)."""
+        if self._q_catch is not None:
+            return self._q_catch
+        return self._q_forearm if self._q_forearm is not None else self._q_d
 
     def _close_lead(self, t: float, plan: CatchPlan) -> float:
         """How long before the catch time the close command is due at this arm tick (4.6): the policy's
@@ -840,8 +843,7 @@ class Catcher:
             return pol.close_lead
         v_rel = self._relative_velocity(plan)
         if pol.steep_close_angle is not None:
-            q_catch = self._q_forearm if self._q_forearm is not None else self._q_d  # the forearm's posture
-            if approach_angle(q_catch, v_rel) < pol.steep_close_angle:
+            if approach_angle(self._hand_posture(), v_rel) < pol.steep_close_angle:
                 return pol.close_lead - pol.steep_close_delay
         if pol.early_close_speed is not None and float(np.linalg.norm(v_rel)) >= pol.early_close_speed:
             return pol.close_lead + (t - self._t_arm)
