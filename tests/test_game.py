@@ -381,8 +381,9 @@ def test_a_ball_behind_a_bin_is_not_raked_into_it_and_the_round_says_why():
 def test_a_ball_picked_up_off_centre_is_set_down_and_picked_up_again_centred():
     """Picked from the floor 0.75 m out, the ball is held 40 mm toward one finger (the fingers at about -0.18
     and 0.59 rad), which a throw's swing can pull out (game seed 6, round 23): it is set down in front of the
-    base, picked up again there, centred, and thrown."""
-    game = _game()
+    base, picked up again there, centred, and thrown. One pick-up is all the round may try: the one after
+    the set-down is not a retry (game seed 10, round 36 was stuck so)."""
+    game = _game(params=G.GameParams(max_floor_attempts=1))
     rec, states = _play_from_the_floor(game, (0.6, -0.45, 0.0325))
     assert rec.status == G.DONE, rec.events
     assert rec.set_down and any("toward one of them" in e for _, e in rec.events)

@@ -68,7 +68,8 @@ state has a time-out and a way home:
     branch with room to its joint limits (``to_pick``), the grasp sequence of
     Fig. 3-12 picks it up (``GraspController.grasp``) and the round goes on at
     ``to_zero`` (check with the eyes, toss back); a failed pick-up searches
-    again, ``max_floor_attempts`` in all. After fingers that closed on
+    again, ``max_floor_attempts`` in all (the pick-up after a set-down, or after
+    a rake, is not counted: the ball was moved there on purpose). After fingers that closed on
     nothing (the ball lay beside them), the next grasp goes across them the
     way the eyes saw the ball pushed (:func:`retry_shift`). Beside a sorting
     bin the fingers close along its wall, not into it
@@ -268,6 +269,8 @@ class GameParams:
     #: oscillations of the elbow swivel at the straight-up pose)
     mover_controller: str = "pd"
     throw_controller: str = "pd"
+    #: pick-ups from the floor a round may try (choose); one after the round's own set-down or a rake
+    #: is not counted (game seed 10, round 36: two lifts of three, then a set-down, ended the round stuck)
     max_floor_attempts: int = 3
     #: the grasp's descent onto a ball has arrived this near the grasp point (m, choose: far out the
     #: tilted forearm's lower finger meets the foam and stops the hand up to ~4 cm short at 0.8 m;
@@ -1212,6 +1215,7 @@ class CatchGame:
                 self.move_arm(q_above, 1.0)
                 ctx["set_down_stage"] = "rise"
             elif stage == "rise" and self.arm_arrived(t, 0.05):
+                ctx["set_down_done"] = True  # put there on purpose: the next pick-up is not a retry
                 return "settle"
             return None
 
@@ -1226,7 +1230,9 @@ class CatchGame:
         def settle_poll(t):
             if t < ctx["settle_until"] or t < self._path_end:
                 return None
-            if not ctx.pop("raked", False):  # a rake is not a pick-up attempt
+            # neither a rake nor a set-down (at most one a round) is a failed pick-up
+            raked, set_down = ctx.pop("raked", False), ctx.pop("set_down_done", False)
+            if not (raked or set_down):
                 ctx["attempts"] += 1
             if ctx["attempts"] > P.max_floor_attempts:
                 return m.fail(t, f"ball not picked up from the floor in {P.max_floor_attempts} attempts")
