@@ -1215,7 +1215,7 @@ class CatchGame:
                 self.move_arm(q_above, 1.0)
                 ctx["set_down_stage"] = "rise"
             elif stage == "rise" and self.arm_arrived(t, 0.05):
-                ctx["set_down_done"] = True  # put there on purpose: the next pick-up is not a retry
+                ctx["placed"] = True  # put there on purpose: the next pick-up is not a retry
                 return "settle"
             return None
 
@@ -1230,9 +1230,7 @@ class CatchGame:
         def settle_poll(t):
             if t < ctx["settle_until"] or t < self._path_end:
                 return None
-            # neither a rake nor a set-down (at most one a round) is a failed pick-up
-            raked, set_down = ctx.pop("raked", False), ctx.pop("set_down_done", False)
-            if not (raked or set_down):
+            if not ctx.pop("placed", False):  # after a rake or a set-down the ball lies where it was put
                 ctx["attempts"] += 1
             if ctx["attempts"] > P.max_floor_attempts:
                 return m.fail(t, f"ball not picked up from the floor in {P.max_floor_attempts} attempts")
@@ -1325,7 +1323,7 @@ class CatchGame:
         def rake_enter(t):
             st("rake")
             rec.rakes += 1
-            ctx["raked"] = True
+            ctx["placed"] = True  # a rake is not a pick-up attempt
             self.talon.close(t)  # the fingertips closed: one rounded tool
             self._hand_fn = self.talon.update
             above, touch, *stroke = ctx["rake"]
