@@ -157,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the arm's cable transmissions as springs, each joint's locked-rotor mode at HZ "
                             "(default: a rigid arm)")
     catch.add_argument("--arm-hz", type=_arm_hz, default=None, metavar="HZ",
-                       help="run the arm's loop (trajectory, adaptation, control) at HZ instead of 200 Hz (2.2)")
+                       help="run the arm's loop (trajectory, adaptation, control) at HZ instead of 200 Hz (2.2); "
+                            "below 200 Hz the adaptive controller's gains scale with the rate (A.20)")
     catch.add_argument("--no-video", action="store_true", help="skip the MP4 (faster)")
 
     camp = sub.add_parser("campaign", help="N seeded catches on W processes: success rate and misses by mode (5.2)")
@@ -203,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--cable-hz", type=_frequency_hz, default=None, metavar="HZ",
                      help="the arm's cable transmissions as springs of this locked-rotor frequency (arm-control only)")
     exp.add_argument("--arm-hz", type=_arm_hz, default=None, metavar="HZ",
-                     help="the arm's loop at HZ instead of 200 Hz (arm-control only)")
+                     help="the arm's loop at HZ instead of 200 Hz (arm-control only; below 200 Hz the adaptive "
+                          "controller's gains scale with the rate, A.20)")
     exp.add_argument("--rendered", action="store_true",
                      help="use rendered camera images instead of the fast camera path (where supported)")
     again = exp.add_mutually_exclusive_group()

@@ -90,6 +90,25 @@ def test_the_feedforward_controller_keeps_its_prior_and_the_adaptive_one_learns(
         make_arm_controller("pid")
 
 
+def test_the_arm_controllers_take_the_gains_of_their_loop_rate():
+    from activecatch.control import wam_controllers as wc
+
+    slow = wc.gains_at(100.0)
+    for name in ("adaptive", "feedforward", "pd"):
+        at_200, at_100 = make_arm_controller(name), make_arm_controller(name, arm_hz=100.0)
+        assert np.array_equal(at_200.kd, wc.DEFAULT_KD) and np.array_equal(at_200.kp, wc.DEFAULT_KP)
+        if name == "pd":  # no lambda, no adaptation: PD keeps the 200 Hz gains
+            assert np.array_equal(at_100.kd, wc.DEFAULT_KD) and np.array_equal(at_100.kp, wc.DEFAULT_KP)
+        else:
+            assert np.array_equal(at_100.kd, slow.kd) and np.array_equal(at_100.kp, slow.kp)
+            assert (at_200.lam, at_100.lam) == (wc.DEFAULT_LAMBDA, slow.lam)
+            assert np.array_equal(at_200.gamma_base, wc.default_gamma())
+            assert np.allclose(at_100.gamma_base, slow.gamma_scale * wc.default_gamma())
+    for name in ("adaptive", "pd"):
+        with pytest.raises(ValueError):
+            make_arm_controller(name, arm_hz=0.0)
+
+
 @pytest.fixture(scope="module")
 def arm_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("arm")

@@ -235,8 +235,8 @@ def catching_cycle(t0, p0):
     return segs, t0 + T + Td + 0.8
 
 
-def run_in_twin(ctrl, n_cycles=2, model=None):
-    """Run ``ctrl`` at 200 Hz in the twin (torque mode, quantised sensors)
+def run_in_twin(ctrl, n_cycles=2, model=None, hz=wc.CONTROL_HZ):
+    """Run ``ctrl`` at ``hz`` (200) in the twin (torque mode, quantised sensors)
     on ``n_cycles`` catching cycles after 0.2 s of hold. Returns the log
     (t, |end-point error| in m, max |tau|, max |tau| / limit) and the cycles."""
     twin = Twin(model=model)
@@ -263,7 +263,7 @@ def run_in_twin(ctrl, n_cycles=2, model=None):
         err = np.linalg.norm(wam.endpoint(twin.arm.true_q()) - p_d)
         log.append((t, err, np.max(np.abs(tau)), np.max(np.abs(tau) / twin.arm.torque_limit)))
 
-    twin.loop.add_block("arm", wc.CONTROL_HZ, arm_block)
+    twin.loop.add_block("arm", hz, arm_block)
     twin.loop.run_until(t_end)
     return np.array(log), cycles
 
@@ -303,6 +303,47 @@ def test_adaptive_tracks_a_catching_move_within_1cm_and_beats_pd(twin_runs):
 def test_twin_runs_respect_the_motor_limits(twin_runs):
     for log, _ in twin_runs:
         assert np.all(log[:, 3] <= 1.0 + 1e-12)
+
+
+def test_gains_at_keep_the_200_hz_gains_per_tick_on_slower_loops():
+    """gains_at: the defaults at 200 Hz and faster; slower, every gain per tick is the 200 Hz one,
+    and lambda keeps under A.20's sampling bound nu_s / 5."""
+    g200 = wc.gains_at(200.0)
+    assert (g200.lam, g200.kd, g200.kp, g200.gamma_scale) == (wc.DEFAULT_LAMBDA, wc.DEFAULT_KD, wc.DEFAULT_KP, 1.0)
+    assert np.array_equal(g200.gamma(), wc.default_gamma())
+    g400 = wc.gains_at(400.0)
+    assert (g400.lam, g400.kd, g400.kp) == (g200.lam, g200.kd, g200.kp)
+    for hz in (150.0, 100.0, 50.0, 13.0):
+        g, dt, dt0 = wc.gains_at(hz), 1.0 / hz, 1.0 / 200.0
+        assert g.lam * dt == pytest.approx(g200.lam * dt0)
+        assert np.allclose(np.array(g.kd) * dt, np.array(g200.kd) * dt0)
+        assert np.allclose(np.array(g.kp) * dt**2, np.array(g200.kp) * dt0**2)
+        assert np.allclose(g.gamma() * dt, g200.gamma() * dt0)
+        assert g.lam <= hz / 5.0
+    for bad in (0.0, -100.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError):
+            wc.gains_at(bad)
+
+
+@pytest.fixture(scope="module")
+def runs_at_100_hz():
+    """The adaptive controller from the true parameters (as a catch starts from the model prior,
+    adaptation gains x1) on the same two catching cycles at 100 Hz, with the 200 Hz gains and with
+    ``gains_at(100)``."""
+    logs = []
+    for gains in (wc.gains_at(200.0), wc.gains_at(100.0)):
+        ctrl = wc.WamAdaptiveController(A_TRUE, kp=gains.kp, kd=gains.kd, lam=gains.lam, gamma=gains.gamma())
+        logs.append(run_in_twin(ctrl, hz=100.0))
+    return logs
+
+
+def test_a_100_hz_loop_tracks_with_its_own_gains_and_not_with_the_200_hz_ones(runs_at_100_hz):
+    (log_200, cycles), (log_100, _) = runs_at_100_hz
+    # measured: the 200 Hz gains go unstable in the second cycle (34 cm off, every motor at its limit);
+    # the scaled gains stay within 3 mm in its last 0.2 s and use under a third of the motors' torque
+    assert move_errors(log_200, cycles[1])[1] > 0.05
+    assert move_errors(log_100, cycles[1])[1] < 0.01
+    assert np.all(log_100[:, 3] < 0.6)
 
 
 def _scene_with_held_ball(mass, radius):

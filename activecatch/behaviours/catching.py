@@ -255,7 +255,8 @@ IMPROVED_CLOSE_LEAD = 0.5 * DEFAULT.talon.finger_close_time
 #: the arm tick after the first plan, still goes out on time (the thesis's 0.3 s, 4.4.2, is the policy ``thesis``'s).
 #: It stays 0.17 s at other arm rates (--arm-hz): the close lead plus one tick of the run's own rate instead caught
 #: 146 of 150 both ways at 400 Hz and 63 against 65 of 150 at 100 Hz (toss-speed band flat-12-18deg, development
-#: seed 11, session 32), where two tosses judged too soon had been caught with a close up to a tick late
+#: seed 11, session 32), where two tosses judged too soon had been caught with a close up to a tick late. (That
+#: 100 Hz run had the 200 Hz arm gains; with ``wam_controllers.gains_at`` the rule of now catches 128 of the 150.)
 IMPROVED_MIN_LEAD = IMPROVED_CLOSE_LEAD + 1.0 / DEFAULT.rates.arm_control_hz
 
 #: the improved policy's ``steep_close_angle``: the ball's path relative to the hand within 50 deg of the forearm axis

@@ -32,6 +32,12 @@ Choices where the thesis is silent (choose)
   200 Hz. K_D = (25, 25, 5, 5) N m s/rad, about 50-70 1/s on the twin's joint
   inertias (0.08-0.7 kg m^2 at home), K_P = lambda K_D (eq. 3.8's form).
   The same gains serve the PD controller so the comparison is fair.
+* Slower arm loops (``gains_at``, for the adaptive law and its feed-forward
+  form): below 200 Hz, lambda, K_D and Gamma scale with the rate and K_P with
+  its square, so that each gain per tick is the one chosen at 200 Hz and
+  lambda stays under A.20's sampling bound. Kept at 200 Hz, the gains shake
+  the arm off its path at 100 Hz (see there). PD keeps its gains
+  (``experiments.catch.make_arm_controller``).
 * Gamma: A.21, Gamma_k proportional to 1 / mean(Y_k^T K_D^-1 Y_k) over a
   reference motion (``gamma_a21``), which makes each parameter's estimate
   converge at roughly one rate ``rate`` (1/s); the default rate is
@@ -253,6 +259,52 @@ def default_gamma(kd=DEFAULT_KD, rate: float = DEFAULT_RATE, coulomb_eps: float 
 
 
 _DEFAULT_GAMMA: dict[tuple, np.ndarray] = {}
+
+
+@dataclass(frozen=True)
+class ArmGains:
+    """The arm controllers' gains for one loop rate (``gains_at``): lambda (1/s), K_D
+    (N m s/rad), K_P (N m/rad) per joint, and the factor on Gamma of A.21
+    (``default_gamma``)."""
+
+    hz: float
+    lam: float
+    kd: tuple[float, ...]
+    kp: tuple[float, ...]
+    gamma_scale: float
+
+    def gamma(self) -> np.ndarray:
+        """The diagonal of Gamma at this rate."""
+        g = default_gamma()
+        return g if self.gamma_scale == 1.0 else g * self.gamma_scale
+
+
+def gains_at(hz: float) -> ArmGains:
+    """The gains of an arm loop running at ``hz`` (A.2.2, A.20).
+
+    At the thesis's 200 Hz (2.2) and faster: the defaults (``DEFAULT_LAMBDA``,
+    ``DEFAULT_KD``, K_P = lambda K_D, ``default_gamma``); a faster loop only
+    loosens A.20's sampling bound. Slower, with r = hz / 200: lambda, K_D and
+    Gamma times r and K_P times r^2. Each gain per tick (lambda dt, K_D dt,
+    K_P dt^2, Gamma dt) is then the one chosen and verified at 200 Hz, and
+    lambda stays under A.20's lambda_S = nu_s / 5 (12.5 against 20 1/s at
+    100 Hz). The price is a loop half as fast in continuous time at 100 Hz.
+
+    Why: with the 200 Hz gains, a 100 Hz loop has K_D dt / H of 0.5-0.7 on the
+    joints' inertias H, and the adaptation then drives the error up. On 80
+    tosses (``experiment arm-control --seed 12 --policy improved``), the
+    improved policy at 100 Hz caught 39 with the 200 Hz gains and 80 with these
+    (80 at 200 Hz); at 50 Hz, 0 and 67 (docs/results.md).
+    """
+    hz = float(hz)
+    if not (math.isfinite(hz) and hz > 0.0):
+        raise ValueError(f"the arm loop's rate must be a positive number of Hz, got {hz!r}")
+    r = min(1.0, hz / CONTROL_HZ)
+    if r == 1.0:
+        return ArmGains(hz, DEFAULT_LAMBDA, DEFAULT_KD, DEFAULT_KP, 1.0)
+    kd = tuple(r * k for k in DEFAULT_KD)
+    lam = r * DEFAULT_LAMBDA
+    return ArmGains(hz, lam, kd, tuple(lam * k for k in kd), r)
 
 
 class WamAdaptiveController:

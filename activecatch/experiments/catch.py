@@ -172,23 +172,29 @@ def wam_prior(kind: str = "model", cable: CableDrive = DEFAULT.wam_cable) -> np.
 ARM_CONTROLLERS = ("adaptive", "feedforward", "pd")
 
 
-def make_arm_controller(name: str = "adaptive", prior: str = "model", cable: CableDrive = DEFAULT.wam_cable):
-    """The WAM's controller (2.1.1): Slotine-Li adaptive from ``prior``
-    (``wam_prior``, for an arm with ``cable``; "adaptive"); the same law with the
-    prior held fixed, no adaptation (the feed-forward controller of 3.1.2,
-    "feedforward"); or PD with the prior's gravity ("pd", which the two priors
-    share). All three have the same K_P and K_D."""
+def make_arm_controller(name: str = "adaptive", prior: str = "model", cable: CableDrive = DEFAULT.wam_cable,
+                        arm_hz: float = DEFAULT.rates.arm_control_hz):
+    """The WAM's controller (2.1.1) for a loop at ``arm_hz``: Slotine-Li adaptive
+    from ``prior`` (``wam_prior``, for an arm with ``cable``; "adaptive"); the same
+    law with the prior held fixed, no adaptation (the feed-forward controller of
+    3.1.2, "feedforward"); or PD with the prior's gravity ("pd", which the two
+    priors share). The two laws with the model in the loop take the gains of
+    ``wam_controllers.gains_at(arm_hz)``; PD keeps the 200 Hz K_P and K_D at every
+    rate, so all three have the same K_P and K_D at 200 Hz and faster. PD has no
+    lambda and no adaptation, and its law stays stable at 100 Hz with those gains:
+    on 80 tosses (``toss_seed(12, i)``, improved policy) it caught 69 with them
+    against 34 with ``gains_at(100)``'s. At 50 Hz it fails with either (3 and 2)."""
     from activecatch.control import wam_controllers as wc
     from activecatch.control import wam_dynamics as wd
 
     if name not in ARM_CONTROLLERS:
         raise ValueError(f"arm controller must be one of {', '.join(ARM_CONTROLLERS)}, got {name!r}")
+    gains = wc.gains_at(arm_hz)  # a bad rate fails here, for PD too
     a0 = wam_prior(prior, cable)
     if name == "pd":
         return wc.WamPDController(wd.WamModel(wd.WamParams.from_mjcf(wd.load_wam_model())))
-    if name == "feedforward":
-        return wc.WamAdaptiveController(a0, adapt=np.zeros(wc.N_PARAMS, dtype=bool))
-    return wc.WamAdaptiveController(a0)
+    frozen = np.zeros(wc.N_PARAMS, dtype=bool) if name == "feedforward" else None
+    return wc.WamAdaptiveController(a0, kp=gains.kp, kd=gains.kd, lam=gains.lam, gamma=gains.gamma(), adapt=frozen)
 
 
 @dataclass(frozen=True)
@@ -332,7 +338,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     pol = policy_obj if policy_obj is not None else get_policy(policy)
     config = twin_config(cable_hz, arm_hz)
     # a bad name fails before any work
-    controller = make_arm_controller(arm_controller, arm_prior, config.wam_cable)
+    controller = make_arm_controller(arm_controller, arm_prior, config.wam_cable, config.rates.arm_control_hz)
     streams = toss_streams(seed)
     toss = sample_toss(seed, ThrowerParams() if thrower is None else thrower)
     twin = Twin(config)
