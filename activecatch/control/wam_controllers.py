@@ -267,7 +267,6 @@ class ArmGains:
     (N m s/rad), K_P (N m/rad) per joint, and the factor on Gamma of A.21
     (``default_gamma``)."""
 
-    hz: float
     lam: float
     kd: tuple[float, ...]
     kp: tuple[float, ...]
@@ -275,8 +274,7 @@ class ArmGains:
 
     def gamma(self) -> np.ndarray:
         """The diagonal of Gamma at this rate."""
-        g = default_gamma()
-        return g if self.gamma_scale == 1.0 else g * self.gamma_scale
+        return default_gamma() * self.gamma_scale
 
 
 def gains_at(hz: float) -> ArmGains:
@@ -299,12 +297,10 @@ def gains_at(hz: float) -> ArmGains:
     hz = float(hz)
     if not (math.isfinite(hz) and hz > 0.0):
         raise ValueError(f"the arm loop's rate must be a positive number of Hz, got {hz!r}")
-    r = min(1.0, hz / CONTROL_HZ)
-    if r == 1.0:
-        return ArmGains(hz, DEFAULT_LAMBDA, DEFAULT_KD, DEFAULT_KP, 1.0)
+    r = min(1.0, hz / CONTROL_HZ)  # exactly 1 from 200 Hz up: the defaults to the bit
     kd = tuple(r * k for k in DEFAULT_KD)
     lam = r * DEFAULT_LAMBDA
-    return ArmGains(hz, lam, kd, tuple(lam * k for k in kd), r)
+    return ArmGains(lam, kd, tuple(lam * k for k in kd), r)
 
 
 class WamAdaptiveController:
