@@ -1,4 +1,4 @@
-"""TossTrigger (4.2.1) against hand-made points and synthetic under-hand tosses."""
+"""TossTrigger (4.2.1) against hand-made points, synthetic under-hand tosses and the twin's thrower."""
 
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
+from activecatch.behaviours.catching import POLICIES
+from activecatch.config import DEFAULT
 from activecatch.estimation.parabolic import ParabolicFit
 from activecatch.estimation.trigger import FlightTrigger, TossTrigger
+from activecatch.sim.thrower import sample_toss
 
 WAM_BASE_HEIGHT = 0.60  # world z of the WAM frame origin (config.RoomLayout)
 G = 9.81
@@ -206,6 +209,38 @@ def test_varied_throwers_trigger_after_release():
         trig, fired = run_trigger(t, ball)
         assert len(fired) == 1, kw
         assert t_rel < trig.t_trigger <= t_rel + 0.1, kw
+
+
+def twin_toss_samples(seed: int, noise: float):
+    """A toss of the twin's own thrower (``sim.thrower``: hold, back-swing to 20-40 deg, forward swing,
+    release 30-36 deg past the low point) as the catcher sees it: 60 Hz samples at a seeded phase, in the
+    WAM frame, with ``noise`` (m) on each axis; the flight without air (the first frames are what matter)."""
+    toss = sample_toss(seed)
+    rng = np.random.default_rng(seed + 999)
+    t = rng.uniform(0.0, 1 / 60) + np.arange(120) / 60
+    tf = np.clip(t - toss.t_release, 0.0, None)[:, None]
+    flight = toss.p_release + toss.v_release * tf - [0.0, 0.0, 0.5 * G] * tf**2
+    held = np.array([toss.hand(ti)[0] for ti in t])
+    p_world = np.where((t <= toss.t_release)[:, None], held, flight)
+    keep = p_world[:, 2] > 0.3  # until the ball nears the floor
+    p_wam = DEFAULT.room.world_to_wam(p_world[keep]) + rng.normal(0.0, noise, (int(keep.sum()), 3))
+    return t[keep], p_wam, toss.t_release
+
+
+@pytest.mark.parametrize("make", [TossTrigger, FlightTrigger], ids=["offsets", "offsets_or_free_fall"])
+def test_the_catchers_offsets_on_the_twins_thrower(make):
+    """The catching policies' offsets (``CatchPolicy.trigger_dz``, ``trigger_dr``: the thrower lets go
+    0.09-0.13 m above the low point of its swing, below the class default's 0.30 m) on 200 tosses of the
+    twin's thrower, back-swing and all. Exact samples: never in the hand, and within 4 frames of the
+    release. With 5 mm of triangulation noise (5.3.1's order): at most the last sample before the release,
+    where the hand moves along the flight's own tangent."""
+    ((dz, dr),) = {(p.trigger_dz, p.trigger_dr) for p in POLICIES.values()}  # one pair for every policy
+    for seed in range(200):
+        for noise, earliest, latest in ((0.0, 0.0, 4 / 60), (0.005, -1 / 60, 4 / 60)):
+            t, p_wam, t_release = twin_toss_samples(seed, noise)
+            trig, fired = run_trigger(t, p_wam, make(dz, dr))
+            assert len(fired) == 1, (seed, noise)
+            assert t_release + earliest < trig.t_trigger <= t_release + latest, (seed, noise, trig.t_trigger - t_release)
 
 
 def test_follow_through_does_not_matter():

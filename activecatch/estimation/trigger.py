@@ -22,7 +22,13 @@ Defaults (the thesis gives no figures; "choose"):
   ~0.25 m above the swing's low point; 0.30 m fires a frame or two after
   release (the ball leaves rising at ~2.5 m/s). A thrower releasing lower
   loses a few more frames; one releasing more than dz above the low point
-  feeds a frame or two of hand data into the fit.
+  feeds a frame or two of hand data into the fit. The offsets belong to the
+  thrower: the twin's (``sim.thrower``) lets go only 0.09-0.13 m above the low
+  point, 30-36 deg past it, so the catching policies use dz = 0.13 m
+  (``CatchPolicy.trigger_dz``). On 300 of its tosses the default 0.30 m never
+  fires on 123 and fires a median 7.7 frames late on the rest; 0.13 m fires
+  on all 300 after the release, a median 1.3 frames and at most 3.2 later
+  (``tests/test_trigger.py::test_the_catchers_offsets_on_the_twins_thrower``).
 * ``dr = 0.10 m``. The radial test is what keeps the back-swing (ball going
   away from the WAM, possibly rising behind the thrower) from triggering:
   r_far follows the ball outward, so r < r_far - dr cannot hold while the
