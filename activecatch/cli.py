@@ -50,11 +50,14 @@ def _out_dir(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("--out must name a folder, got an empty name")
     path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise argparse.ArgumentTypeError(f"--out {text!r} exists and is not a folder")
-    ancestor = path.absolute()
-    while not ancestor.exists():
-        ancestor = ancestor.parent
+    try:  # a name too long, or a folder above it that this process may not enter
+        if path.exists() and not path.is_dir():
+            raise argparse.ArgumentTypeError(f"--out {text!r} exists and is not a folder")
+        ancestor = path.absolute()
+        while not ancestor.exists():
+            ancestor = ancestor.parent
+    except OSError as err:
+        raise argparse.ArgumentTypeError(f"--out {text!r} cannot be used: {err.strerror or err}") from None
     if not ancestor.is_dir():
         raise argparse.ArgumentTypeError(f"--out {text!r} cannot be made: {str(ancestor)!r} is not a folder")
     if not os.access(ancestor, os.W_OK | os.X_OK):
@@ -62,14 +65,22 @@ def _out_dir(text: str) -> Path:
     return path
 
 
+#: the largest count (tosses, rounds, workers, objects) taken: far beyond any run, well within an index
+MAX_COUNT = 10**9
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    if not 0 < value <= MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"must be a positive integer up to {MAX_COUNT:,}, got {text!r}")
     return value
+
+
+#: the slowest arm loop or cable taken (Hz): far below any that can catch, above a rate that underflows
+MIN_FREQUENCY_HZ = 1.0
 
 
 def _frequency_hz(text: str) -> float:
@@ -79,6 +90,8 @@ def _frequency_hz(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a frequency in Hz, got {text!r}") from None
     if not (math.isfinite(value) and value > 0.0):
         raise argparse.ArgumentTypeError(f"must be a positive frequency in Hz, got {text!r}")
+    if value < MIN_FREQUENCY_HZ:  # a rate near 0 underflows the gains and the cables' stiffness
+        raise argparse.ArgumentTypeError(f"must be at least {MIN_FREQUENCY_HZ:g} Hz, got {text!r}")
     return value
 
 
@@ -124,6 +137,7 @@ def _run_errors(args: argparse.Namespace):
     results that ``--resume`` cannot go on from, as a ``CliError``: the runs find both
     before writing anything, so there is nothing to clean up."""
     from activecatch.experiments.campaign import BackendError, ResumeError
+    from activecatch.sim.twin import SimulationUnstable
 
     try:
         yield
@@ -131,6 +145,20 @@ def _run_errors(args: argparse.Namespace):
         raise CliError(f"activecatch {args.command}: {err}") from None
     except ResumeError as err:
         raise CliError(f"activecatch {args.command}: --resume: {err}") from None
+    except SimulationUnstable as err:
+        from activecatch.config import DEFAULT
+
+        cable = getattr(args, "cable_hz", None)
+        why = (f": cables of {cable:g} Hz are stiffer than its {1000 * DEFAULT.rates.physics_dt:g} ms step integrates"
+               if cable is not None else "")
+        raise CliError(f"activecatch {args.command}: {err}{why}") from None
+
+
+def _mujoco_warning(message: str) -> None:
+    """MuJoCo's warnings, on stderr as it prints them, but for an unstable simulation's: the twin
+    raises ``SimulationUnstable`` for it, which the command says in its one line."""
+    if "simulation is unstable" not in message:
+        print(f"WARNING: {message}", file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -225,13 +253,17 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as err:
         print(str(err), file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C before the run began (the parser and the imports): nothing written
+        print("activecatch: stopped", file=sys.stderr)
+        return 130
 
 
 @contextmanager
 def _out_errors(args: argparse.Namespace):
     """The output folder (or a folder above it) that cannot be made, e.g. where the access test
-    of ``_out_dir`` passes but the file system refuses (nothing was written), or a disk that fills
-    up during the run (what was written stays), as a ``CliError``."""
+    of ``_out_dir`` passes but the file system refuses (nothing was written), a file in it that
+    cannot be read or written, or a disk that fills up during the run (what was written stays), as
+    a ``CliError``."""
     try:
         yield
     except OSError as err:
@@ -241,10 +273,16 @@ def _out_errors(args: argparse.Namespace):
                     "room") if _resumable(args) else ""
             raise CliError(f"activecatch {args.command}: cannot write under --out {str(out)!r}: "
                            f"{err.strerror or err}{kept}") from None
-        if out is None or err.filename is None or not out.absolute().is_relative_to(Path(err.filename).absolute()):
+        if out is None or err.filename is None:
             raise
-        raise CliError(f"activecatch {args.command}: --out {str(out)!r} cannot be made: "
-                       f"{err.strerror or err}") from None
+        at, root = Path(err.filename).absolute(), Path(out).absolute()
+        if root.is_relative_to(at):  # --out itself, or a folder above it
+            raise CliError(f"activecatch {args.command}: --out {str(out)!r} cannot be made: "
+                           f"{err.strerror or err}") from None
+        if at.is_relative_to(root):  # a file in --out that cannot be read or written (its mode, a folder in its place)
+            raise CliError(f"activecatch {args.command}: cannot use {str(err.filename)!r}: "
+                           f"{err.strerror or err}") from None
+        raise
 
 
 def _main(argv: list[str] | None) -> int:
@@ -292,11 +330,12 @@ def _render_errors(args: argparse.Namespace):
     """An OpenGL back end that MuJoCo does not know (``MUJOCO_GL``: MuJoCo refuses it on import) or
     that cannot start here (``sim.render.RenderError``, before the first simulated step) as a ``CliError``."""
     try:
-        importlib.import_module("mujoco")  # every command needs it; a bad MUJOCO_GL fails here
+        mujoco = importlib.import_module("mujoco")  # every command needs it; a bad MUJOCO_GL fails here
     except RuntimeError as err:
         if "MUJOCO_GL" not in str(err):
             raise
         raise CliError(f"activecatch {args.command}: {err} (egl, or osmesa for the software fallback)") from None
+    mujoco.set_mju_user_warning(_mujoco_warning)
     from activecatch.sim.render import RenderError
 
     try:

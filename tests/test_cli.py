@@ -64,6 +64,11 @@ def run_cli(*args):
     ["toss", "--out", " "],
     ["experiment", "calibrate", "--out", "/tmp/x", "--overwrite"],
     ["campaign", "--out", "/tmp/x", "--resume", "--overwrite"],
+    ["campaign", "--tosses", "1" + "0" * 21, "--out", "/tmp/x"],  # a count no index holds
+    ["catch", "--arm-hz", "5e-324", "--out", "/tmp/x"],  # a rate whose gains underflow
+    ["catch", "--cable-hz", "1e-300", "--out", "/tmp/x"],
+    ["toss", "--out", "/tmp/" + "a" * 300],  # a name too long for the file system
+    ["catch", "--seed", "1", "--cable-hz", "300", "--no-video", "--out", "/tmp/x"],  # stiffer than the step: unstable
 ])
 def test_bad_input_exits_2_with_one_line(args):
     proc = run_cli(*args)
@@ -311,6 +316,43 @@ def test_campaign_resume(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("activecatch campaign: --resume:") and "another run" in err and "\n" not in err
     assert (tmp_path / "results.jsonl").read_bytes() == lines  # refused before anything was written
+
+
+@pytest.mark.parametrize("damage", [
+    lambda line: {k: v for k, v in line.items() if k != "caught"},
+    lambda line: {**line, "index": str(line["index"])},
+    lambda line: {**line, "index": float("inf")},
+    lambda line: {**line, "sim_seconds": "abc"},
+], ids=["no verdict", "index a string", "index infinite", "time a string"])
+def test_resume_refuses_a_damaged_line_with_one_line(damage, tmp_path, capsys):
+    args = ["campaign", "--tosses", "2", "--seed", "5", "--workers", "1", "--out", str(tmp_path)]
+    assert main(args[:2] + ["1"] + args[3:]) == 0
+    results = tmp_path / "results.jsonl"
+    results.write_text(json.dumps(damage(json.loads(results.read_text()))) + "\n")
+    lines = results.read_bytes()
+    capsys.readouterr()
+    assert main(args + ["--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a result line" in err and "\n" not in err
+    assert results.read_bytes() == lines  # refused before anything was written
+
+
+def test_a_file_of_the_run_it_cannot_write_is_one_line(tmp_path, capsys):
+    (tmp_path / "results.jsonl").mkdir()  # a folder where the lines go
+    assert main(["campaign", "--tosses", "1", "--workers", "1", "--out", str(tmp_path), "--overwrite"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar's start
+    assert err.startswith("activecatch campaign: cannot use") and err.endswith("results.jsonl': Is a directory")
+
+
+def test_ctrl_c_before_the_run_begins_is_one_line(monkeypatch, capsys):
+    import activecatch.cli as cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert main(["toss"]) == 130
+    assert capsys.readouterr().err.strip() == "activecatch: stopped"
 
 
 def test_a_run_does_not_write_over_earlier_lines_unless_told(tmp_path, capsys):

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
 from activecatch.checks import clip
-from activecatch.sim.twin import Twin, _rint
+from activecatch.sim.twin import SimulationUnstable, Twin, _rint
 
 
 def _bits(a) -> bytes:
@@ -117,3 +118,22 @@ def test_poses_now_are_the_present_state_s_while_data_s_lag_a_step():
     before = d.site_xpos.copy()
     twin.poses_now()
     assert np.array_equal(d.site_xpos, before)
+
+
+def test_a_diverging_state_stops_the_twin_instead_of_restarting_it(twin):
+    """MuJoCo resets a state whose acceleration is non-finite or huge and steps on from time 0; the
+    twin raises instead, so that no run restarts its toss for ever (cables stiffer than the step)."""
+    said = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(said.append)  # MuJoCo's own handler would also write MUJOCO_LOG.TXT here
+    try:
+        twin.reset()
+        twin.advance(4)  # a sound state steps on
+        twin.data.qfrc_applied[twin.ix.wam_qvel[0]] = 1e300
+        with pytest.raises(SimulationUnstable, match="went unstable"):
+            twin.advance(2)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        twin.data.qfrc_applied[:] = 0.0
+        twin.reset()
+    assert len(said) == 1 and "unstable" in said[0]

@@ -420,7 +420,12 @@ def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLine
             at = f"{path} line {number}"
             try:
                 res = json.loads(raw)
-                i, seed, pol = int(res["index"]), res["toss_seed"], res.get("policy")
+                i, seed, pol = res["index"], res["toss_seed"], res.get("policy")
+                sim_seconds = res.get("sim_seconds") or 0.0
+                # the fields the run and its summary count on, as a worker writes them
+                if not (type(i) is int and type(seed) is int and isinstance(res.get("caught"), bool)
+                        and type(sim_seconds) in (int, float) and math.isfinite(sim_seconds)):
+                    raise TypeError
             except (ValueError, KeyError, TypeError):
                 raise ResumeError(f"{at} is not a result line of a campaign") from None
             if not 0 <= i < len(seeds):
@@ -430,8 +435,8 @@ def _earlier_lines(path: Path, seeds: Sequence[int], policy: str) -> EarlierLine
                                   f"this run's: {seeds[i]}, {policy!r})")
             if i not in kept.where:
                 kept.where[i] = (kept.end, len(raw))
-                kept.caught += bool(res.get("caught"))
-                kept.sim_seconds += float(res.get("sim_seconds") or 0.0)
+                kept.caught += res["caught"]
+                kept.sim_seconds += float(sim_seconds)
             kept.end += len(raw)
     return kept
 

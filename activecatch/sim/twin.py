@@ -218,6 +218,17 @@ class TwinJointDevice:
         self.reset_sensors()
 
 
+class SimulationUnstable(RuntimeError):
+    """MuJoCo found a non-finite or huge position, velocity or acceleration (its ``mjWARN_BADQPOS``,
+    ``BADQVEL``, ``BADQACC``), as where the model is stiffer than its step can integrate. MuJoCo then
+    resets the state and steps on from time 0, so a run that went on would restart its toss for ever."""
+
+
+#: MuJoCo's warnings for a diverging state, with what each found
+_DIVERGED = tuple((int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{k}")), what) for k, what in
+                  (("QPOS", "position"), ("QVEL", "velocity"), ("QACC", "acceleration")))
+
+
 class Twin:
     """The lab in MuJoCo, one physics step per low-level servo period (2.2)."""
 
@@ -228,6 +239,7 @@ class Twin:
         if abs(self.model.opt.timestep - expected_dt) > 1e-12:
             raise ValueError(f"scene timestep {self.model.opt.timestep} s differs from the servo period {expected_dt} s")
         self.data = mujoco.MjData(self.model)
+        self._diverged = tuple((self.data.warning[k], what) for k, what in _DIVERGED)  # live views of the counters
         self._poses: mujoco.MjData | None = None  # poses_now's scratch copy
         self.ix = SceneIndex(self.model)
         self.thrower: ThrowerActor | None = None
@@ -303,6 +315,10 @@ class Twin:
                 mujoco.mj_step(self.model, self.data)
         else:
             mujoco.mj_step(self.model, self.data, n)
+        for warning, what in self._diverged:
+            if warning.number:
+                raise SimulationUnstable(f"the physics went unstable (a non-finite or huge {what} at degree of "
+                                         f"freedom {warning.lastinfo}; MuJoCo reset the state)")
 
     # ground truth, for experiments, logging and tests
     def ball_position(self) -> np.ndarray:
