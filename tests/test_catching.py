@@ -63,6 +63,21 @@ def test_seeded_toss_runs_through_the_sequence_to_an_outcome():
     assert np.linalg.norm(rec.truth["ball"][i] - rec.truth["hand"][i]) < 0.08
 
 
+
+def test_after_the_catch_the_hand_follows_the_fit_as_it_stood_at_the_catch():
+    """4.7's matching and braking run on the fit of the catch time. Samples taken before it still
+    reach the fit for a latency after it; a path read from the live fit jumped with them (42 mm in one
+    tick on this toss) and jumped back where braking began from the state it was built with."""
+    rec = simulate_catch(4, "thesis", record=False)
+    log = rec.log
+    assert any(t > log.t_catch for t, _, _ in log.constants)  # the fit changed after the catch time
+    t = np.array([a[0] for a in log.arm])
+    p_d, v_d = np.array([a[1] for a in log.arm]), np.array([a[3] for a in log.arm])
+    after = t[1:] > log.t_catch
+    # each tick's step of the desired position is its mean desired velocity times the tick
+    step_error = np.linalg.norm(np.diff(p_d, axis=0) - 0.5 * (v_d[1:] + v_d[:-1]) * np.diff(t)[:, None], axis=1)
+    assert step_error[after].max() < 1e-3
+
 def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
     """Toss seed 617 with the true flight: the hand meets the ball 0.62 m above the foam coming down at
     ~2.8 m/s. Matching its velocity, the braking hand ran its housing into the foam and lost the ball;
@@ -291,7 +306,12 @@ def test_snatching_waits_at_the_catch_point_where_catching_moves_with_the_ball()
     snatch, snatch_gap, snatch_speed = hand_at_catch("snatch")
     catch, _, catch_speed = hand_at_catch("thesis")
     assert [p for _, p in snatch.log.phase][:3] == ["tracking", "catching", "closing"]
-    assert snatch.log.paths == []  # no cubic: the filter drives the hand
+    assert snatch.log.paths == []  # no cubic to the catch point: the filter drives the hand there
+    # before the filter, with too few fit points for a catch point, 4.3's initial motion has moved the hand
+    t_arm, p_desired = np.array([a[0] for a in snatch.log.arm]), np.array([a[1] for a in snatch.log.arm])
+    (t_tracking, _), (t_catching, _) = snatch.log.phase[:2]
+    moving = p_desired[(t_arm >= t_tracking) & (t_arm < t_catching)]
+    assert np.linalg.norm(moving[-1] - moving[0]) > 0.005
     assert snatch.log.t_catch == pytest.approx(catch.log.t_catch, abs=0.01)
     assert snatch_gap < 0.1  # the hand went to the ball's catch point
     assert snatch_speed < 1.0 and catch_speed > 2.0  # m/s; this ball arrives at ~4.6 m/s

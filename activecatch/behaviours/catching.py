@@ -42,6 +42,7 @@ only used by the experiment that judges the outcome.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -182,7 +183,10 @@ class CatchPolicy:
     # where the swivel's path leaves the joint limits: hold the last joints (False) or take
     # the minimum-norm solution and restart the swivel's path from it (True)
     swivel_min_norm_fallback: bool = False
-    # limit on the planned and commanded Cartesian acceleration, per axis (5.1: 15 m/s^2)
+    # limit on the commanded Cartesian acceleration, per axis (5.1: "the maximum acceleration for the WAM is
+    # limited to 15 m/s^2"), and on the catch paths' plan where some alpha keeps to it (alpha_for_acceleration;
+    # the second-order filter integrates the clipped acceleration). 4.3's first moves and the move home are
+    # planned without it: their desired position and velocity follow the cubic, only the command is clipped
     accel_limit: float = ACCEL_LIMIT
     # while the path is held (final_path_hold), each new fit moves the held path's end point to
     # the fit's point at the frozen catch time (paths.plan_end_correction; not in the thesis),
@@ -736,10 +740,16 @@ class Catcher:
             p = p + v * max(0.0, t_catch - self._path.t2)
         else:
             p, v = self._p_d, self._v_d
-        return PostCatchPath(self._ball_path(), t_catch, self.policy.post_catch, hand_state=(p, v))
+        # the fit as it stands at the catch: samples taken before the catch time still arrive for a
+        # latency after it, and a path that read the live fit would jump with them while matching,
+        # then jump back where braking starts from the state the path was built with
+        return PostCatchPath(_PredictedPath(copy.deepcopy(self.fit)), t_catch, self.policy.post_catch,
+                             hand_state=(p, v))
 
     def _initial_motion(self, t: float) -> None:
-        """4.3: with little data, start toward the peak of the toss (gravity assumed)."""
+        """4.3: with little data, start toward the peak of the toss (gravity assumed). Both ways of
+        catching take it: Fig. 4-1 starts it at the trigger, and 5.1's snatching attempt has its
+        largest tracking error "during the initial motion"."""
         if self.fit.n_points < 2:
             return
         p0, v0 = self.fit.predict(t)
@@ -771,7 +781,7 @@ class Catcher:
         if self.phase == "tracking":
             if changed and self.fit.n_points >= pol.min_fit_points:
                 self._plan_catch(t)
-            elif changed and pol.path == "cubic":
+            elif changed:  # snatching too: its algorithms are catching's but for the path to the catch point (4.1.1)
                 self._initial_motion(t)
         elif self.phase in ("catching", "closing"):
             if changed:
