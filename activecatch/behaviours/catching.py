@@ -598,6 +598,8 @@ class Catcher:
         self.log.plans.append((t, plan.t_catch, None if plan.p_catch is None else float(np.linalg.norm(plan.p_catch)),
                                plan.catchable))
         if not plan.catchable:
+            # 4.4.2 sends the arm home. Before its first catch plan the arm takes a verdict only from a fit of
+            # twice the points a plan needs: until then it keeps 4.3's motion and waits for the next fit
             if self.phase in ("catching", "closing") or self.fit.n_points >= 2 * pol.min_fit_points:
                 self._go_home(t, plan.reason)
             return
