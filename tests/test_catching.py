@@ -478,3 +478,35 @@ def test_a_toss_summary_keeps_its_first_hand_contact_consistent_with_its_mode():
         assert c["after_catch_time_s"] < -0.02
     if s["failure_mode"] == "passed through the fingers":
         assert c is None or c["after_catch_time_s"] >= -0.02
+
+
+def test_the_true_flight_raises_the_adaptation_gains_as_the_trigger_does(monkeypatch):
+    """4.1.2: the arm adapts with large gains for the catch. Handed the true flight (``oracle``), the
+    catcher starts tracking without the eyes' trigger, and raises them all the same."""
+    import activecatch.experiments.catch as catch_module
+
+    made = []
+    make = catch_module.make_arm_controller
+    monkeypatch.setattr(catch_module, "make_arm_controller", lambda *a, **k: made.append(make(*a, **k)) or made[-1])
+    scales = []
+    for oracle in (False, True):
+        rec = simulate_catch(5, "thesis", record=False, oracle=oracle)
+        assert rec.log.trigger_by == ("oracle" if oracle else "offsets")
+        scales.append(made[-1].adaptation_gain)
+    assert scales == [POLICIES["thesis"].catch_adaptation_gain] * 2 == [5.0, 5.0]
+
+
+def test_the_verdict_looks_at_the_whole_last_tenth_of_a_second(monkeypatch):
+    """The grasp judge samples every physics step of the 0.1 s before its verdict, 0.5 s after the close
+    command, wherever the run's stretches end (they had cut the window to 50-95 ms)."""
+    import activecatch.experiments.catch as catch_module
+
+    times = []
+    sample = catch_module.GraspJudge.sample
+    monkeypatch.setattr(catch_module.GraspJudge, "sample", lambda judge: times.append(judge.twin.time) or sample(judge))
+    for seed, name in ((1, "improved"), (0, "thesis")):
+        times.clear()
+        rec = simulate_catch(seed, name, record=False)
+        dt = catch_module.DEFAULT.rates.physics_dt
+        assert len(times) == round(catch_module.GraspJudge.window / dt)
+        assert times[-1] == pytest.approx(rec.log.t_close + catch_module.HELD_AFTER_CLOSE, abs=dt / 2)

@@ -519,8 +519,9 @@ class Catcher:
         if isinstance(self.fit, OracleFit):
             self.eyes.pop_samples()
             changed = self.fit.advance(t)
-            if changed and self.phase == "waiting":
+            if changed and self.phase == "waiting":  # the true flight's "trigger": as the eyes' below
                 self._set_phase(t, "tracking")
+                self._set_arm_adaptation(self.policy.catch_adaptation_gain)  # large gains for the catch (4.1.2)
             self.log.fit_points = self.fit.n_points
             return changed
         changed = False

@@ -22,8 +22,9 @@ between the fingers (in contact with both at once) and moves with the hand
 Whatever the mode, the ball's first contact with the hand or arm after the release is
 kept (``HandContact``: when, on which part, how fast relative to it, and whether the
 ball was then in the hand's mouth, between the fingers, or struck it from outside).
-It is sampled at 200 Hz until the close command and at every physics step after it,
-so that a bounce off a finger shorter than 5 ms near the catch is not missed. The
+It is sampled at 200 Hz until the close command and at every physics step from the end of
+the run's 50 ms stretch in which the close went out, so that a bounce off a finger shorter
+than 5 ms near the catch is not missed. The
 thesis's misses "impacted the end effector or occasionally passed through the closing
 fingers" (5.2); the contact says which of its words a miss of the twin fits.
 """
@@ -432,7 +433,11 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     watching_every_step = False
     try:
         while not finished():
-            twin.loop.run_until(twin.time + 0.05)
+            log = catcher.log
+            t_next = twin.time + 0.05
+            if log.t_close is not None:  # stop where the judge's window starts, whichever stretch it falls in
+                t_next = min(t_next, log.t_close + HELD_AFTER_CLOSE - judge.window)
+            twin.loop.run_until(t_next)
             log = catcher.log
             if watching_every_step and first_hand_contact[0] is not None:
                 twin.loop.remove("contact")
@@ -441,10 +446,12 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
                 twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
                 watching_every_step = True
-            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window:
-                # watch the last stretch before the verdict at every physics step
-                while twin.time < log.t_close + HELD_AFTER_CLOSE:
-                    twin.loop.run_until(twin.time + twin.dt)
+            loop = twin.loop
+            if log.t_close is not None and loop.tick >= loop.tick_at(log.t_close + HELD_AFTER_CLOSE - judge.window):
+                # watch the last stretch before the verdict at every physics step: the whole window, by ticks
+                # (the simulated clock's sums drift by ulps), the verdict at the close command + 0.5 s
+                while loop.tick < loop.tick_at(log.t_close + HELD_AFTER_CLOSE):
+                    loop.run_until((loop.tick + 1) * loop.dt)
                     judge.sample()
                 break
     finally:
