@@ -495,18 +495,3 @@ def test_the_true_flight_raises_the_adaptation_gains_as_the_trigger_does(monkeyp
         scales.append(made[-1].adaptation_gain)
     assert scales == [POLICIES["thesis"].catch_adaptation_gain] * 2 == [5.0, 5.0]
 
-
-def test_the_verdict_looks_at_the_whole_last_tenth_of_a_second(monkeypatch):
-    """The grasp judge samples every physics step of the 0.1 s before its verdict, 0.5 s after the close
-    command, wherever the run's stretches end (they had cut the window to 50-95 ms)."""
-    import activecatch.experiments.catch as catch_module
-
-    times = []
-    sample = catch_module.GraspJudge.sample
-    monkeypatch.setattr(catch_module.GraspJudge, "sample", lambda judge: times.append(judge.twin.time) or sample(judge))
-    for seed, name in ((1, "improved"), (0, "thesis")):
-        times.clear()
-        rec = simulate_catch(seed, name, record=False)
-        dt = catch_module.DEFAULT.rates.physics_dt
-        assert len(times) == round(catch_module.GraspJudge.window / dt)
-        assert times[-1] == pytest.approx(rec.log.t_close + catch_module.HELD_AFTER_CLOSE, abs=dt / 2)

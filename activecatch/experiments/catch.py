@@ -433,11 +433,7 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     watching_every_step = False
     try:
         while not finished():
-            log = catcher.log
-            t_next = twin.time + 0.05
-            if log.t_close is not None:  # stop where the judge's window starts, whichever stretch it falls in
-                t_next = min(t_next, log.t_close + HELD_AFTER_CLOSE - judge.window)
-            twin.loop.run_until(t_next)
+            twin.loop.run_until(twin.time + 0.05)
             log = catcher.log
             if watching_every_step and first_hand_contact[0] is not None:
                 twin.loop.remove("contact")
@@ -446,12 +442,10 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
                 twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
                 watching_every_step = True
-            loop = twin.loop
-            if log.t_close is not None and loop.tick >= loop.tick_at(log.t_close + HELD_AFTER_CLOSE - judge.window):
-                # watch the last stretch before the verdict at every physics step: the whole window, by ticks
-                # (the simulated clock's sums drift by ulps), the verdict at the close command + 0.5 s
-                while loop.tick < loop.tick_at(log.t_close + HELD_AFTER_CLOSE):
-                    loop.run_until((loop.tick + 1) * loop.dt)
+            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window:
+                # watch the last stretch before the verdict at every physics step
+                while twin.time < log.t_close + HELD_AFTER_CLOSE:
+                    twin.loop.run_until(twin.time + twin.dt)
                     judge.sample()
                 break
     finally:

@@ -150,14 +150,10 @@ class MultiRateLoop:
         self._run_due()
         self._advance(1)
 
-    def tick_at(self, t: float) -> int:
-        """The first tick at or after simulated time ``t`` (``run_until(t)`` stops there)."""
-        return math.ceil(t / self.dt - 1e-9)
-
     def run_until(self, t_end: float, stop: Callable[[], bool] | None = None) -> None:
         """Advance until simulated time reaches ``t_end`` (or ``stop()`` is
         true, checked after each advance)."""
-        end_tick = self.tick_at(t_end)
+        end_tick = math.ceil(t_end / self.dt - 1e-9)
         while self.tick < end_tick:
             self._run_due()
             nxt = end_tick
