@@ -12,7 +12,8 @@ between the fingers (in contact with both at once) and moves with the hand
 (``MISS_MODES``, decided in this order):
 
 * **judged uncatchable**: the planner gave the toss up (4.4), before or after the close;
-* **lost by the eyes**: no close command, and the fit never had its points;
+* **lost by the eyes**: no close command and no verdict: the fit never had its points (no
+  trigger, or too few stereo samples), or it had them and the catcher still never closed;
 * **out of reach**: the hand was more than 5 cm from the planned point at the catch time;
 * **hit the hand**: the ball first touched the hand or arm more than 20 ms before the
   catch time, so the hand stood in its way;
@@ -507,11 +508,7 @@ def _miss_mode(catcher: Catcher, first_contact: float | None) -> str:
     log = catcher.log
     if log.uncatchable_reason and (log.t_close is not None or log.fit_points >= catcher.policy.min_fit_points):
         return "judged uncatchable"  # also after the close command: the frozen point left the workspace (4.4.2)
-    if log.t_close is None:
-        if log.t_trigger is None or log.fit_points < catcher.policy.min_fit_points:
-            return "lost by the eyes"
-        if log.uncatchable_reason:
-            return "judged uncatchable"
+    if log.t_close is None:  # the eyes never gave the catcher a toss it could close on
         return "lost by the eyes"
     # did the hand get to the catch point at the catch time?
     arm = log.arm
