@@ -135,10 +135,14 @@ def _backend_options(args: argparse.Namespace) -> dict:
 def _run_errors(args: argparse.Namespace):
     """A backend that cannot run here (Ray not installed, no cluster at the address), or
     results that ``--resume`` cannot go on from, as a ``CliError``: the runs find both
-    before writing anything, so there is nothing to clean up."""
+    before writing anything, so there is nothing to clean up. Likewise a simulation that
+    went unstable (``SimulationUnstable``), with MuJoCo's own warning of it kept off stderr."""
+    import mujoco
+
     from activecatch.experiments.campaign import BackendError, ResumeError
     from activecatch.sim.twin import SimulationUnstable
 
+    mujoco.set_mju_user_warning(_mujoco_warning)  # the one line below says an unstable simulation
     try:
         yield
     except BackendError as err:
@@ -330,12 +334,11 @@ def _render_errors(args: argparse.Namespace):
     """An OpenGL back end that MuJoCo does not know (``MUJOCO_GL``: MuJoCo refuses it on import) or
     that cannot start here (``sim.render.RenderError``, before the first simulated step) as a ``CliError``."""
     try:
-        mujoco = importlib.import_module("mujoco")  # every command needs it; a bad MUJOCO_GL fails here
+        importlib.import_module("mujoco")  # every command needs it; a bad MUJOCO_GL fails here
     except RuntimeError as err:
         if "MUJOCO_GL" not in str(err):
             raise
         raise CliError(f"activecatch {args.command}: {err} (egl, or osmesa for the software fallback)") from None
-    mujoco.set_mju_user_warning(_mujoco_warning)
     from activecatch.sim.render import RenderError
 
     try:
