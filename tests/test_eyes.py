@@ -1,12 +1,20 @@
-"""Tests of the eye subsystem's plumbing (behaviours/eyes.py) against the arithmetic it replaces."""
+"""Tests of the eye subsystem (behaviours/eyes.py): its plumbing against the arithmetic it replaces, and how it
+dates and pairs the two cameras' packets (EyeParams.stamps)."""
 
 from __future__ import annotations
 
-import numpy as np
+import math
+from dataclasses import replace
 
-from activecatch.behaviours.eyes import aim_path_in_joint_space
+import numpy as np
+import pytest
+
+from activecatch.behaviours.eyes import IMPROVED_EYES, THESIS_EYES, EyeParams, EyeSystem, aim_path_in_joint_space
+from activecatch.config import DEFAULT
 from activecatch.geometry import stereo
 from activecatch.geometry.gimbal import sight_direction
+from activecatch.hw.interfaces import JointState
+from activecatch.vision.packet import Blob, BlobPacket
 
 
 def test_aim_path_in_joint_space_is_the_matmul_arithmetic_bit_for_bit():
@@ -37,3 +45,152 @@ def test_aim_path_in_joint_space_is_the_matmul_arithmetic_bit_for_bit():
         q, qd, qdd = aim_path_in_joint_space(path, R, p0)(t)
         assert q.tobytes() == m.q.tobytes() and qd.tobytes() == m.qd.tobytes() and qdd.tobytes() == m.qdd.tobytes()
     assert valid > 50
+
+
+# ------------------------------------------------ when each image was taken (EyeParams.stamps)
+FIELD_S = 1.0 / DEFAULT.rates.camera_hz
+EYE_S = 1.0 / DEFAULT.rates.eye_control_hz
+
+
+class _StillGimbal:
+    """A gimbal held at zero: the eyes' angles at any past time are known exactly."""
+
+    joint_names = ("tilt", "pan")
+    torque_limit = np.ones(2)
+
+    def __init__(self):
+        self.t = 0.0
+
+    def read(self) -> JointState:
+        return JointState(self.t, np.zeros(2), np.zeros(2))
+
+    def command(self, tau) -> None:
+        pass
+
+    def command_servo(self, q_d, qd_d, kp, kd, tau_ff=None) -> None:
+        pass
+
+
+class _ScriptedLink:
+    """Hands over the packets given, each once its arrival time has come."""
+
+    def __init__(self, packets):
+        self.pending = sorted(packets, key=lambda p: p.t_arrival)
+
+    def receive(self, t: float):
+        out = [p for p in self.pending if p.t_arrival <= t]
+        self.pending = self.pending[len(out):]
+        return out
+
+
+def _ball_col(pan_rad: float) -> float:
+    """The blob column of a ball at pan angle ``pan_rad`` seen by a still eye (eq. 3.32, small angles)."""
+    cm = DEFAULT.camera
+    return cm.cx - pan_rad * cm.fx
+
+
+def _run(params: EyeParams, packets, t_end: float) -> list:
+    """The eye block at 400 Hz from t = 0 to ``t_end`` over the packets; the stereo samples."""
+    gimbals = (_StillGimbal(), _StillGimbal())
+    eyes = EyeSystem(gimbals, _ScriptedLink(packets), params)
+    eyes.track()
+    samples = []
+    for k in range(int(round(t_end / EYE_S)) + 1):
+        t = k * EYE_S
+        for g in gimbals:
+            g.t = t
+        eyes.update(t)
+        samples += eyes.pop_samples()
+    return samples
+
+
+def _packets(pan_rate: float, latency, fields: range, skip=()):
+    """Both cameras' packets of a ball whose pan angle grows at ``pan_rate`` (rad/s) with the tilt at 0;
+    ``latency(camera, field)`` is each packet's delay, ``skip`` the (camera, field) pairs a board overran."""
+    cm = DEFAULT.camera
+    out = []
+    for n in fields:
+        t_capture = 0.1 + n * FIELD_S
+        for cam in (1, 2):
+            if (cam, n) in skip:
+                continue
+            blob = Blob(row=cm.cy, col=_ball_col(pan_rate * t_capture), pixels=400, angle=0.0, aspect=1.0)
+            out.append(BlobPacket(cam, "ball", n, t_capture, t_capture + latency(cam, n), (blob,)))
+    return out
+
+
+def test_the_presets_stamps_the_thesis_on_arrival_and_the_improved_stack_at_capture():
+    assert THESIS_EYES.stamps == "arrival" and EyeParams().stamps == "arrival"
+    assert IMPROVED_EYES.stamps == "capture"
+    with pytest.raises(ValueError, match="stamps"):
+        EyeParams(stamps="exposure")
+    with pytest.raises(ValueError, match="nominal_delay_s"):
+        EyeParams(nominal_delay_s=math.nan)
+
+
+def test_capture_stamps_pair_each_field_at_its_exposure_whatever_the_latencies():
+    """stamps "capture": one sample per field at t_capture, each eye's angle as it measured it."""
+    rate = 0.5  # rad/s of pan
+    lat = lambda cam, n: 0.030 if cam == 1 else 0.041  # noqa: E731
+    samples = _run(replace(THESIS_EYES, stamps="capture"), _packets(rate, lat, range(12)), 0.4)
+    assert [round((s.t - 0.1) / FIELD_S) for s in samples] == list(range(12))
+    for s in samples:
+        assert not s.carried
+        assert s.q[1] == pytest.approx(rate * s.t, abs=1e-9) and s.q[3] == pytest.approx(rate * s.t, abs=1e-9)
+
+
+def test_arrival_stamps_date_each_image_the_nominal_delay_before_it_arrived():
+    """stamps "arrival", equal latencies: a sample per field, dated t_arrival - t_d. A latency of 40 ms
+    read as 35 ms dates the image 5 ms late, so a ball moving across the image is seen where it was
+    5 ms before the sample's stamp (the error 5.3.2 blames for most failed catches)."""
+    rate, latency = 0.5, 0.040
+    params = replace(THESIS_EYES, stamps="arrival")
+    samples = _run(params, _packets(rate, lambda cam, n: latency, range(12)), 0.4)
+    assert len(samples) == 12
+    late = latency - params.nominal_delay_s
+    for s in samples:
+        t_capture = s.t - late
+        assert round((t_capture - 0.1) / FIELD_S, 6) % 1 == 0
+        # camera 2 completed the pair at the same stamp: the carry is over zero time
+        assert s.q[1] == pytest.approx(rate * t_capture, abs=1e-9)
+        assert s.q[3] == pytest.approx(rate * t_capture, abs=1e-9)
+
+
+def test_arrival_stamps_integrate_the_earlier_camera_over_the_difference_of_the_stamps():
+    """Unequal latencies (31 and 39 ms): the sample takes the later camera's stamp and carries the
+    earlier camera's angle over the 8 ms between the stamps with that eye's tracker (4.2.2). Both
+    images were taken at once, so the carry itself is the error: camera 1's angle comes out 8 ms of
+    the ball's motion ahead of camera 2's, once its tracker has the ball's rate."""
+    rate = 0.5
+    lat = lambda cam, n: 0.031 if cam == 1 else 0.039  # noqa: E731
+    params = replace(THESIS_EYES, stamps="arrival")
+    samples = _run(params, _packets(rate, lat, range(20)), 0.6)
+    assert len(samples) == 20 and all(s.carried for s in samples)
+    for k, s in enumerate(samples):
+        t_exposure = s.t + params.nominal_delay_s - 0.039  # camera 2's packet came last
+        assert s.q[3] == pytest.approx(rate * t_exposure, abs=1e-9)  # camera 2: as measured
+        if k >= 10:  # the tracker has the ball's rate by now
+            assert s.q[1] - rate * t_exposure == pytest.approx(rate * 0.008, rel=0.15)
+
+
+def test_arrival_stamps_wait_for_an_overrun_board_and_use_the_other_cameras_newest_field():
+    """A board that overran (5.3.2) sends no packet for a field: the fit's next point waits until both
+    cameras have new information (4.2.2), so that field gives no sample, and the sample after it pairs
+    the late camera with the other camera's newest field."""
+    rate = 0.5
+    lat = lambda cam, n: 0.035  # noqa: E731
+    params = replace(THESIS_EYES, stamps="arrival")
+    samples = _run(params, _packets(rate, lat, range(10), skip={(2, 4), (2, 5)}), 0.4)
+    fields = [round((s.t - 0.1) / FIELD_S) for s in samples]
+    assert fields == [0, 1, 2, 3, 6, 7, 8, 9]
+
+
+def test_arrival_stamps_drop_a_measurement_too_old_to_carry():
+    """A camera whose newest measurement is older than max_carry_s waits for its next packet."""
+    lat = lambda cam, n: 0.035  # noqa: E731
+    params = replace(THESIS_EYES, stamps="arrival", max_carry_s=0.02)
+    skip = {(2, n) for n in range(3, 8)}  # camera 2 blind for 5 fields
+    samples = _run(params, _packets(0.5, lat, range(10), skip=skip), 0.4)
+    fields = [round((s.t - 0.1) / FIELD_S) for s in samples]
+    # camera 1's field 7 is the newest when camera 2 comes back at field 8: 1 field old, carried
+    assert fields == [0, 1, 2, 8, 9]

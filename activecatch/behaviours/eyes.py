@@ -10,7 +10,9 @@ One :class:`EyeSystem` runs as the 400 Hz eye-control block (2.2):
 3. pairs the two cameras' measurements of the same instant into a stereo sample
    (joint angles of the ball's direction for both eyes); when one board skipped
    the field (30 Hz overruns, 5.3.2) the other camera's last measurement is
-   carried to that instant with its tracker's velocity and acceleration (4.2.2);
+   carried to that instant with its tracker's velocity and acceleration (4.2.2).
+   When each image was taken is ``EyeParams.stamps``: known ("capture"), or, as
+   the thesis had it, estimated from the packet's arrival ("arrival", 5.3.2);
 4. commands each gimbal: the tracker's reference (blended with the fitted path
    when the arm's fit feeds it back, 4.2.2) goes to the low-level 2 kHz PD servo,
    with the adaptive controller's model torque Y a^ as feed-forward, adapted
@@ -31,7 +33,12 @@ from activecatch.config import DEFAULT, CameraModel
 from activecatch.control import checks
 from activecatch.control import feg_controllers as fc
 from activecatch.control import feg_dynamics as fd
-from activecatch.estimation.joint_tracker import EyeHistory, GeneralizedTracker, GeneralizedTrackerParams
+from activecatch.estimation.joint_tracker import (
+    VISION_DELAY_S,
+    EyeHistory,
+    GeneralizedTracker,
+    GeneralizedTrackerParams,
+)
 from activecatch.estimation.kalman_tracker import KalmanJointTracker, KalmanTrackerParams
 from activecatch.geometry import gimbal, stereo
 from activecatch.hw.interfaces import Gimbal, VisionLink
@@ -39,6 +46,8 @@ from activecatch.vision.packet import BlobPacket
 
 #: how close two cameras' capture stamps must be to count as the same field (s)
 SAME_FIELD_S = 1e-3
+#: EyeParams.stamps
+STAMPS = ("capture", "arrival")
 
 
 @dataclass(frozen=True)
@@ -53,6 +62,19 @@ class EyeParams:
     lam: float = fc.DEFAULT_LAMBDA
     gamma_scale: float = 1.0  # on top of feg_controllers.DEFAULT_GAMMA ("large gains during the catch")
     max_carry_s: float = 0.04  # longest interval one camera's measurement is carried (4.2.2)
+    # When the stack takes each image to have been taken (3.4.3, 4.2.2, 5.3.2):
+    # - "capture": the exposure itself. The cameras share one 60 Hz clock and each packet
+    #   carries its field's frame count (2.3), so the field and its time are known: 6.1's
+    #   stamps "so that the exact latency time would be known". The two cameras are paired
+    #   by field.
+    # - "arrival": as the thesis did. Each packet is stamped on arrival and dated the
+    #   average delay ``nominal_delay_s`` earlier ("the delay ... must be estimated", 5.3.2);
+    #   the fit takes a point "every time both cameras receive new information" (4.2.2),
+    #   the earlier camera's measurement "integrated over the time difference between the
+    #   two camera time stamps". The latency's variation with image content then errs the
+    #   eyes' angles and the pairing, which 5.3.2 names as the main source of failures.
+    stamps: str = "arrival"
+    nominal_delay_s: float = VISION_DELAY_S  # t_d, by the phase shift of 3.4.3
     # re-acquire a camera that lost the object (e.g. behind the thrower) by aiming it
     # along the other camera's line of sight at the last stereo range; where both have lost
     # it and no fitted path guides them, aim both at its last triangulated point, as the
@@ -71,10 +93,14 @@ class EyeParams:
             raise ValueError(f"offsets must be 'small_angle' or 'exact', got {self.offsets!r}")
         if self.controller not in ("adaptive", "pd"):
             raise ValueError(f"controller must be 'adaptive' or 'pd', got {self.controller!r}")
+        if self.stamps not in STAMPS:
+            raise ValueError(f"stamps must be one of {STAMPS}, got {self.stamps!r}")
+        if not (math.isfinite(self.nominal_delay_s) and self.nominal_delay_s >= 0.0):
+            raise ValueError(f"nominal_delay_s must be finite and >= 0, got {self.nominal_delay_s!r}")
 
 
 THESIS_EYES = EyeParams()
-IMPROVED_EYES = EyeParams(tracker="kalman", offsets="exact", reacquire=True)
+IMPROVED_EYES = EyeParams(tracker="kalman", offsets="exact", reacquire=True, stamps="capture")
 
 
 @dataclass(frozen=True)
@@ -93,7 +119,8 @@ class _Camera:
     tracker: object
     controller: fc.SlotineLiAdaptiveController
     history: EyeHistory
-    measured: dict = field(default_factory=dict)  # capture time -> ball direction (tilt, pan)
+    measured: dict = field(default_factory=dict)  # image time -> ball direction (tilt, pan)
+    fresh: tuple | None = None  # stamps "arrival": (image time, direction) not yet in a sample
     last_seen: float | None = None  # arrival time of the last packet with a blob
     packets: int = 0
     blobs: int = 0
@@ -199,7 +226,13 @@ class EyeSystem:
         return np.concatenate([c.gimbal.read().q for c in self.cameras])
 
     # --------------------------------------------------------------- the block
-    def _offset(self, cam: _Camera, packet: BlobPacket) -> np.ndarray | None:
+    def image_time(self, packet: BlobPacket) -> float:
+        """When the stack takes the packet's image to have been taken (``EyeParams.stamps``)."""
+        if self.params.stamps == "capture":
+            return packet.t_capture
+        return packet.t_arrival - self.params.nominal_delay_s
+
+    def _offset(self, packet: BlobPacket, q_then: np.ndarray | None) -> np.ndarray | None:
         blob = packet.largest
         if blob is None:
             return None
@@ -207,7 +240,6 @@ class EyeSystem:
         if self.params.offsets == "small_angle":
             # eq. 3.32 with pixel_arc = 1/f; rows grow downward, columns to the right
             return np.array([-(blob.row - cm.cy) / cm.fy, -(blob.col - cm.cx) / cm.fx])
-        q_then = cam.history.at(packet.t_capture)
         if q_then is None:
             return None
         tilt, pan = stereo.servo_exact(q_then[0], q_then[1], blob.col, blob.row, cm)
@@ -218,18 +250,23 @@ class EyeSystem:
             return
         cam = self.cameras[packet.camera - 1]
         cam.packets += 1
-        offset = self._offset(cam, packet)
+        t_image = self.image_time(packet)
+        q_then = cam.history.at(t_image)  # where the eye was then (eq. 3.33)
+        offset = self._offset(packet, q_then)
         if offset is None:
-            cam.tracker.measure(packet.t_capture, packet.t_arrival, None)
+            cam.tracker.measure(t_image, packet.t_arrival, None)
             return
-        q_then = cam.history.at(packet.t_capture)
         if q_then is None:
             return
         cam.blobs += 1
         cam.last_seen = packet.t_arrival
         if self.tracking:
-            cam.tracker.measure(packet.t_capture, packet.t_arrival, offset)
-        cam.measured[packet.t_capture] = q_then + offset
+            cam.tracker.measure(t_image, packet.t_arrival, offset)
+        z = q_then + offset
+        if self.params.stamps == "arrival":
+            self._pair_on_arrival(cam, t_image, z)
+            return
+        cam.measured[t_image] = z
         while len(cam.measured) > 8:
             del cam.measured[next(iter(cam.measured))]
         self._pair()
@@ -278,6 +315,31 @@ class EyeSystem:
                 r = stereo.triangulate(q, self.half_baseline)
                 if r.valid:
                     self._last_p_feg = r.p
+
+    def _pair_on_arrival(self, cam: _Camera, t_image: float, z: np.ndarray) -> None:
+        """The thesis's pairing (4.2.2, stamps "arrival"): once both cameras have new
+        information, a sample at this camera's stamp, the other camera's newest measurement
+        integrated over the difference of the stamps with its tracker's velocity and
+        acceleration. A camera that overran (5.3.2) holds the sample back until it reports."""
+        cam.fresh = (t_image, z)
+        other = self.cameras[2 - cam.index]
+        if other.fresh is None:
+            return
+        t_other, z_other = other.fresh
+        dt = t_image - t_other
+        if dt > self.params.max_carry_s:  # too old to integrate: wait for its next packet
+            other.fresh = None
+            return
+        if other.tracker.has_track:
+            _, v, a = other.tracker.estimate(t_other)
+            z_other = z_other + v * dt + 0.5 * a * dt * dt
+        cam.fresh = other.fresh = None
+        q = np.concatenate([z, z_other] if cam.index == 1 else [z_other, z])
+        self._samples.append(StereoSample(t_image, q, carried=True))
+        if self.params.reacquire:
+            r = stereo.triangulate(q, self.half_baseline)
+            if r.valid:
+                self._last_p_feg = r.p
 
     def _follow_other(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Joint angles (and rates) that put camera k on the point of the other
