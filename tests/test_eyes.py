@@ -52,17 +52,20 @@ FIELD_S = 1.0 / DEFAULT.rates.camera_hz
 EYE_S = 1.0 / DEFAULT.rates.eye_control_hz
 
 
-class _StillGimbal:
-    """A gimbal held at zero: the eyes' angles at any past time are known exactly."""
+
+
+class _TurningGimbal:
+    """A gimbal whose pan turns at ``pan_rate`` (rad/s), tilt held at 0: its angle at any past
+    time is known, so which time the eyes read it at shows in what they measure."""
 
     joint_names = ("tilt", "pan")
     torque_limit = np.ones(2)
 
-    def __init__(self):
-        self.t = 0.0
+    def __init__(self, pan_rate: float = 0.0):
+        self.t, self.pan_rate = 0.0, pan_rate
 
     def read(self) -> JointState:
-        return JointState(self.t, np.zeros(2), np.zeros(2))
+        return JointState(self.t, np.array([0.0, self.pan_rate * self.t]), np.array([0.0, self.pan_rate]))
 
     def command(self, tau) -> None:
         pass
@@ -83,15 +86,9 @@ class _ScriptedLink:
         return out
 
 
-def _ball_col(pan_rad: float) -> float:
-    """The blob column of a ball at pan angle ``pan_rad`` seen by a still eye (eq. 3.32, small angles)."""
-    cm = DEFAULT.camera
-    return cm.cx - pan_rad * cm.fx
-
-
-def _run(params: EyeParams, packets, t_end: float) -> list:
-    """The eye block at 400 Hz from t = 0 to ``t_end`` over the packets; the stereo samples."""
-    gimbals = (_StillGimbal(), _StillGimbal())
+def _run(params: EyeParams, packets, t_end: float, eye_rate: float = 0.0):
+    """The eye block at 400 Hz from t = 0 to ``t_end`` over the packets: (stereo samples, the eyes)."""
+    gimbals = (_TurningGimbal(eye_rate), _TurningGimbal(eye_rate))
     eyes = EyeSystem(gimbals, _ScriptedLink(packets), params)
     eyes.track()
     samples = []
@@ -101,22 +98,33 @@ def _run(params: EyeParams, packets, t_end: float) -> list:
             g.t = t
         eyes.update(t)
         samples += eyes.pop_samples()
-    return samples
+    return samples, eyes
 
 
-def _packets(pan_rate: float, latency, fields: range, skip=()):
-    """Both cameras' packets of a ball whose pan angle grows at ``pan_rate`` (rad/s) with the tilt at 0;
-    ``latency(camera, field)`` is each packet's delay, ``skip`` the (camera, field) pairs a board overran."""
+def _packets(pan_rate: float, latency, fields: range, skip=(), blind=(), eye_rate: float = 0.0):
+    """Both cameras' packets of a ball whose pan angle grows at ``pan_rate`` (rad/s) with the tilt at 0,
+    seen by eyes whose pan turns at ``eye_rate``; ``latency(camera, field)`` is each packet's delay.
+    ``skip``: the (camera, field) pairs a board overran (no packet); ``blind``: those whose packet
+    holds no blob."""
     cm = DEFAULT.camera
     out = []
     for n in fields:
-        t_capture = 0.1 + n * FIELD_S
+        t_capture = field_time(n)
         for cam in (1, 2):
             if (cam, n) in skip:
                 continue
-            blob = Blob(row=cm.cy, col=_ball_col(pan_rate * t_capture), pixels=400, angle=0.0, aspect=1.0)
-            out.append(BlobPacket(cam, "ball", n, t_capture, t_capture + latency(cam, n), (blob,)))
+            col = cm.cx - (pan_rate - eye_rate) * t_capture * cm.fx  # eq. 3.32, small angles
+            blobs = () if (cam, n) in blind else (Blob(row=cm.cy, col=col, pixels=400, angle=0.0, aspect=1.0),)
+            out.append(BlobPacket(cam, "ball", n, t_capture, t_capture + latency(cam, n), blobs))
     return out
+
+
+def field_time(n: int) -> float:
+    return 0.1 + n * FIELD_S
+
+
+def _field_of(t: float) -> float:
+    return round((t - 0.1) / FIELD_S, 6)
 
 
 def test_the_presets_stamps_the_thesis_on_arrival_and_the_improved_stack_at_capture():
@@ -129,31 +137,43 @@ def test_the_presets_stamps_the_thesis_on_arrival_and_the_improved_stack_at_capt
 
 
 def test_capture_stamps_pair_each_field_at_its_exposure_whatever_the_latencies():
-    """stamps "capture": one sample per field at t_capture, each eye's angle as it measured it."""
-    rate = 0.5  # rad/s of pan
+    """stamps "capture": one sample per field at t_capture, each eye's angle as it measured it, read
+    from the eye's position at the exposure (the eyes turn here, so a wrong time would show)."""
+    rate, eye_rate = 0.5, 0.3  # rad/s of pan
     lat = lambda cam, n: 0.030 if cam == 1 else 0.041  # noqa: E731
-    samples = _run(replace(THESIS_EYES, stamps="capture"), _packets(rate, lat, range(12)), 0.4)
-    assert [round((s.t - 0.1) / FIELD_S) for s in samples] == list(range(12))
+    params = replace(THESIS_EYES, stamps="capture")
+    samples, eyes = _run(params, _packets(rate, lat, range(12), eye_rate=eye_rate), 0.4, eye_rate)
+    assert [_field_of(s.t) for s in samples] == list(range(12))
     for s in samples:
         assert not s.carried
         assert s.q[1] == pytest.approx(rate * s.t, abs=1e-9) and s.q[3] == pytest.approx(rate * s.t, abs=1e-9)
+    assert eyes.cameras[0].tracker.t_k == pytest.approx(field_time(11), abs=1e-12)
 
 
-def test_arrival_stamps_date_each_image_the_nominal_delay_before_it_arrived():
+@pytest.mark.parametrize("tracker", ["thesis", "kalman"])
+def test_arrival_stamps_date_each_image_the_nominal_delay_before_it_arrived(tracker):
     """stamps "arrival", equal latencies: a sample per field, dated t_arrival - t_d. A latency of 40 ms
-    read as 35 ms dates the image 5 ms late, so a ball moving across the image is seen where it was
-    5 ms before the sample's stamp (the error 5.3.2 blames for most failed catches)."""
-    rate, latency = 0.5, 0.040
-    params = replace(THESIS_EYES, stamps="arrival")
-    samples = _run(params, _packets(rate, lambda cam, n: latency, range(12)), 0.4)
+    read as 35 ms dates the image 5 ms late: the eye's angle is read where the eye was 5 ms after the
+    exposure, so the measured direction is off by the eye's own turn in those 5 ms, and the trackers
+    are given the late date too (the error 5.3.2 blames for most failed catches)."""
+    rate, eye_rate, latency = 0.5, 0.3, 0.040
+    params = replace(THESIS_EYES, stamps="arrival", tracker=tracker)
+    packets = _packets(rate, lambda cam, n: latency, range(12), eye_rate=eye_rate)
+    samples, eyes = _run(params, packets, 0.4, eye_rate)
     assert len(samples) == 12
     late = latency - params.nominal_delay_s
     for s in samples:
         t_capture = s.t - late
-        assert round((t_capture - 0.1) / FIELD_S, 6) % 1 == 0
-        # camera 2 completed the pair at the same stamp: the carry is over zero time
-        assert s.q[1] == pytest.approx(rate * t_capture, abs=1e-9)
-        assert s.q[3] == pytest.approx(rate * t_capture, abs=1e-9)
+        assert _field_of(t_capture) % 1 == 0
+        # the ball's true direction at the exposure, plus the eye's turn between the exposure and the date;
+        # camera 2 completed the pair at the same stamp: its carry is over zero time
+        for k in (1, 3):
+            assert s.q[k] == pytest.approx(rate * t_capture + eye_rate * late, abs=1e-9)
+    t_last = field_time(11) + late
+    if tracker == "thesis":
+        assert eyes.cameras[1].tracker.t_k == pytest.approx(t_last, abs=1e-12)
+    else:
+        assert eyes.cameras[1].tracker._t[-1] == pytest.approx(t_last, abs=1e-12)
 
 
 def test_arrival_stamps_integrate_the_earlier_camera_over_the_difference_of_the_stamps():
@@ -164,7 +184,7 @@ def test_arrival_stamps_integrate_the_earlier_camera_over_the_difference_of_the_
     rate = 0.5
     lat = lambda cam, n: 0.031 if cam == 1 else 0.039  # noqa: E731
     params = replace(THESIS_EYES, stamps="arrival")
-    samples = _run(params, _packets(rate, lat, range(20)), 0.6)
+    samples, _ = _run(params, _packets(rate, lat, range(20)), 0.6)
     assert len(samples) == 20 and all(s.carried for s in samples)
     for k, s in enumerate(samples):
         t_exposure = s.t + params.nominal_delay_s - 0.039  # camera 2's packet came last
@@ -174,23 +194,32 @@ def test_arrival_stamps_integrate_the_earlier_camera_over_the_difference_of_the_
 
 
 def test_arrival_stamps_wait_for_an_overrun_board_and_use_the_other_cameras_newest_field():
-    """A board that overran (5.3.2) sends no packet for a field: the fit's next point waits until both
-    cameras have new information (4.2.2), so that field gives no sample, and the sample after it pairs
-    the late camera with the other camera's newest field."""
-    rate = 0.5
-    lat = lambda cam, n: 0.035  # noqa: E731
-    params = replace(THESIS_EYES, stamps="arrival")
-    samples = _run(params, _packets(rate, lat, range(10), skip={(2, 4), (2, 5)}), 0.4)
-    fields = [round((s.t - 0.1) / FIELD_S) for s in samples]
-    assert fields == [0, 1, 2, 3, 6, 7, 8, 9]
+    """A board that overran (5.3.2) sends no packet for a field: the next point waits until both
+    cameras have new information (4.2.2), and then pairs the late camera with the other camera's
+    newest field. Latencies 40 ms (camera 1) and 30 ms (camera 2): camera 2's packet of a field comes
+    first, so each sample is made at camera 1's stamp, camera 2 carried 10 ms. Camera 2 skips fields 4
+    and 5; at its field 6 camera 1 has fields 4 and 5 unused: the newest, 5, is 6.7 ms from camera 2's
+    stamp and is carried; field 4, 23 ms away, would be past max_carry_s (15 ms here). From then on
+    camera 1's field n - 1 waits for camera 2's field n: the stamps pair fields that were 16.7 ms
+    apart as if they were 6.7 ms apart, one of the errors of stamping on arrival."""
+    lat = lambda cam, n: 0.040 if cam == 1 else 0.030  # noqa: E731
+    params = replace(THESIS_EYES, stamps="arrival", max_carry_s=0.015)
+    samples, _ = _run(params, _packets(0.5, lat, range(10), skip={(2, 4), (2, 5)}), 0.4)
+    late1, late2 = 0.040 - params.nominal_delay_s, 0.030 - params.nominal_delay_s
+    expected = [field_time(n) + late1 for n in range(4)] + [field_time(n) + late2 for n in range(6, 10)]
+    assert [s.t for s in samples] == pytest.approx(expected, abs=1e-9)
 
 
 def test_arrival_stamps_drop_a_measurement_too_old_to_carry():
-    """A camera whose newest measurement is older than max_carry_s waits for its next packet."""
-    lat = lambda cam, n: 0.035  # noqa: E731
-    params = replace(THESIS_EYES, stamps="arrival", max_carry_s=0.02)
-    skip = {(2, n) for n in range(3, 8)}  # camera 2 blind for 5 fields
-    samples = _run(params, _packets(0.5, lat, range(10), skip=skip), 0.4)
-    fields = [round((s.t - 0.1) / FIELD_S) for s in samples]
-    # camera 1's field 7 is the newest when camera 2 comes back at field 8: 1 field old, carried
-    assert fields == [0, 1, 2, 8, 9]
+    """Both cameras lose the ball (blob-less packets) with camera 1's field 2 still unpaired; camera 2
+    sees it again first, at field 8. Camera 1's field 2 is 90 ms older than that stamp, past
+    max_carry_s, so it is dropped, and the next sample waits for camera 1's field 8 and is dated by it."""
+    lat = lambda cam, n: 0.040 if cam == 1 else 0.030  # noqa: E731
+    params = replace(THESIS_EYES, stamps="arrival")
+    blind = {(c, n) for c in (1, 2) for n in range(3, 8)} | {(2, 2)}
+    samples, _ = _run(params, _packets(0.5, lat, range(11), blind=blind), 0.45)
+    after = [s for s in samples if s.t > field_time(3)]
+    assert after, "no sample after the ball was seen again"
+    first = after[0]
+    assert first.t == pytest.approx(field_time(8) + 0.040 - params.nominal_delay_s, abs=1e-9)  # camera 1's stamp
+    assert first.carried  # camera 2's field 8, 10 ms earlier by the stamps, carried to it

@@ -7,12 +7,14 @@ One :class:`EyeSystem` runs as the 400 Hz eye-control block (2.2):
 2. takes the vision packets that have arrived, turns each blob's pixel offset into
    joint-angle offsets (eq. 3.32, small-angle or exact) and feeds that camera's
    tracker (Table 3.1, or the Kalman tracker);
-3. pairs the two cameras' measurements of the same instant into a stereo sample
-   (joint angles of the ball's direction for both eyes); when one board skipped
-   the field (30 Hz overruns, 5.3.2) the other camera's last measurement is
-   carried to that instant with its tracker's velocity and acceleration (4.2.2).
-   When each image was taken is ``EyeParams.stamps``: known ("capture"), or, as
-   the thesis had it, estimated from the packet's arrival ("arrival", 5.3.2);
+3. dates each image (``EyeParams.stamps``): its exposure ("capture"), or, as the
+   thesis did, its arrival less the average delay ("arrival", 3.4.3, 5.3.2); and
+   pairs the two cameras' measurements into stereo samples (joint angles of the
+   ball's direction for both eyes), with one camera's measurement carried by its
+   tracker's velocity and acceleration (4.2.2). Dated by exposure, the pairs are
+   the fields, and where one board skipped a field (30 Hz overruns, 5.3.2) the
+   other camera's last measurement is carried to it; dated by arrival, a sample is
+   made once both cameras have news, the earlier carried to the later's stamp;
 4. commands each gimbal: the tracker's reference (blended with the fitted path
    when the arm's fit feeds it back, 4.2.2) goes to the low-level 2 kHz PD servo,
    with the adaptive controller's model torque Y a^ as feed-forward, adapted
@@ -67,9 +69,12 @@ class EyeParams:
     #   carries its field's frame count (2.3), so the field and its time are known: 6.1's
     #   stamps "so that the exact latency time would be known". The two cameras are paired
     #   by field.
-    # - "arrival": as the thesis did. Each packet is stamped on arrival and dated the
-    #   average delay ``nominal_delay_s`` earlier ("the delay ... must be estimated", 5.3.2);
-    #   the fit takes a point "every time both cameras receive new information" (4.2.2),
+    # - "arrival": as the thesis did. Each packet is stamped on arrival (its exact
+    #   arrival time, as an interrupt would stamp it, not the eye block's next tick) and
+    #   dated the average delay ``nominal_delay_s`` earlier ("the delay ... must be
+    #   estimated", 5.3.2). The trackers' own ``use_nominal_delay`` does the same for a
+    #   tracker alone and stays off here: the trackers are given the image's time;
+    #   a stereo point is made "every time both cameras receive new information" (4.2.2),
     #   the earlier camera's measurement "integrated over the time difference between the
     #   two camera time stamps". The latency's variation with image content then errs the
     #   eyes' angles and the pairing, which 5.3.2 names as the main source of failures.
@@ -320,7 +325,9 @@ class EyeSystem:
         """The thesis's pairing (4.2.2, stamps "arrival"): once both cameras have new
         information, a sample at this camera's stamp, the other camera's newest measurement
         integrated over the difference of the stamps with its tracker's velocity and
-        acceleration. A camera that overran (5.3.2) holds the sample back until it reports."""
+        acceleration. A camera that overran (5.3.2) holds the sample back until it reports.
+        Before its tracker has a track there is nothing to integrate with, and the other
+        camera's measurement goes in as it was (``carried`` False)."""
         cam.fresh = (t_image, z)
         other = self.cameras[2 - cam.index]
         if other.fresh is None:
@@ -330,12 +337,13 @@ class EyeSystem:
         if dt > self.params.max_carry_s:  # too old to integrate: wait for its next packet
             other.fresh = None
             return
-        if other.tracker.has_track:
+        carried = dt != 0.0 and other.tracker.has_track
+        if carried:
             _, v, a = other.tracker.estimate(t_other)
             z_other = z_other + v * dt + 0.5 * a * dt * dt
         cam.fresh = other.fresh = None
         q = np.concatenate([z, z_other] if cam.index == 1 else [z_other, z])
-        self._samples.append(StereoSample(t_image, q, carried=True))
+        self._samples.append(StereoSample(t_image, q, carried))
         if self.params.reacquire:
             r = stereo.triangulate(q, self.half_baseline)
             if r.valid:
