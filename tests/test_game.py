@@ -160,10 +160,12 @@ def test_the_judge_calls_a_ball_squeezed_between_the_fingers_held():
     tw = game.twin
     _hold_ball(game, 0.0)
     judge = _judge(tw)
-    while judge.window > len(judge.v_rel) * tw.dt:
+    t0 = tw.time
+    while tw.time < t0 + judge.window:
         tw.loop.run_until(tw.time + tw.dt)
-        judge.sample()
-    assert judge.held()
+        judge.sample(tw.time)
+    assert judge.held(tw.time)
+    assert not judge.held(t0)  # no samples in the window that ends before the first
 
 
 def test_the_judge_wants_both_fingers_at_once_not_each_in_turn(monkeypatch):
@@ -176,14 +178,32 @@ def test_the_judge_wants_both_fingers_at_once_not_each_in_turn(monkeypatch):
     fingers = judge.f1 | judge.f2
     script = iter([judge.f1] * 40 + [judge.f2] * 2 + [judge.f1] * 40)
     monkeypatch.setattr(catch, "_ball_contacts", lambda twin, geoms: next(script) if geoms == fingers else set())
-    for _ in range(82):
-        judge.sample()
-    assert not judge.held()
+    for k in range(82):
+        judge.sample(k * tw.dt)
+    assert not judge.held(81 * tw.dt)
     judge2 = _judge(tw)
-    script = iter([judge.f1 | judge.f2] * 60 + [judge.f1] * 22)  # rattling: squeezed most of the time
-    for _ in range(82):
-        judge2.sample()
-    assert judge2.held()
+    script = iter(([judge.f1 | judge.f2] * 3 + [judge.f1]) * 21)  # rattling: squeezed most of the time
+    for k in range(82):
+        judge2.sample(k * tw.dt)
+    assert judge2.held(81 * tw.dt)
+
+
+def test_the_judge_wants_the_ball_held_at_the_windows_end(monkeypatch):
+    """A ball squeezed for most of the window that has left the fingers over its last 20 ms is not held
+    (thesis toss 327196092 of campaign seed 1 was squeezed in 124 of 200 steps, none of the last 40)."""
+    import activecatch.experiments.catch as catch
+
+    tw = _game().twin  # at rest: the ball moves with the (still) hand
+    judge = _judge(tw)
+    fingers = judge.f1 | judge.f2
+    n = round(judge.window / tw.dt)
+    n_end = round(judge.end_window / tw.dt)
+    script = iter([fingers] * (n - n_end) + [set()] * n_end + [fingers] * n)
+    monkeypatch.setattr(catch, "_ball_contacts", lambda twin, geoms: next(script) if geoms == fingers else set())
+    for k in range(1, 2 * n + 1):
+        judge.sample(k * tw.dt)
+    assert not judge.held(n * tw.dt)  # squeezed in 80 % of the window, but not at its end
+    assert judge.held(2 * n * tw.dt)  # the next window: squeezed throughout
 
 
 @pytest.mark.parametrize("dy, set_down", [(0.025, True), (0.0, False)])
@@ -623,3 +643,23 @@ def test_cli_audio_without_espeak_is_a_clear_error(monkeypatch, capsys, tmp_path
     err = capsys.readouterr().err.strip()
     assert "espeak-ng" in err and err.count("\n") == 0
     assert not (tmp_path / "g").exists()
+
+
+def test_the_judge_asks_the_speed_of_the_whole_window_not_of_its_end(monkeypatch):
+    """A ball still settling in the fingers, squeezed throughout, may slide at ~0.7 m/s over the window's last
+    20 ms and be held for good (thesis toss 2272943424 of campaign seed 5): the ball moves with the hand on
+    average over the window. A ball that slides at 0.4 m/s over the whole window does not."""
+    import activecatch.experiments.catch as catch
+
+    tw = _game().twin  # at rest: the grasp centre does not move
+    n = round(catch.GraspJudge.window / tw.dt)
+    n_end = round(catch.GraspJudge.end_window / tw.dt)
+    for speeds, held in (([0.0] * (n - n_end) + [0.7] * n_end, True), ([0.4] * n, False)):
+        judge = _judge(tw)
+        fingers = judge.f1 | judge.f2
+        monkeypatch.setattr(catch, "_ball_contacts", lambda twin, geoms, f=fingers: f if geoms == f else set())
+        script = iter(speeds)
+        monkeypatch.setattr(tw, "ball_velocity", lambda: np.array([next(script), 0.0, 0.0]))
+        for k in range(1, n + 1):
+            judge.sample(k * tw.dt)
+        assert judge.held(n * tw.dt) is held

@@ -1038,7 +1038,7 @@ class CatchGame:
                 t_verdict = log.t_close + 0.5  # experiments.catch.HELD_AFTER_CLOSE
                 if judge is not None and t >= t_verdict - judge.window and not ctx.get("judging"):
                     ctx["judging"] = True
-                    self._watch_fns.append(lambda tt: judge.sample())
+                    self._watch_fns.append(judge.sample)
                 if t < t_verdict + 0.05:
                     return None
             elif c.phase == "home":
@@ -1051,7 +1051,8 @@ class CatchGame:
         def decide(t):
             judge = ctx.get("judge")
             self._watch_fns.clear()
-            rec.caught = bool(judge.held()) if judge is not None else False
+            log = ctx["catcher"].log
+            rec.caught = judge is not None and log.t_close is not None and bool(judge.held(log.t_close + 0.5))
             q_fingers = tw.hand.read().q[1:]
             held = ctx["catcher"].talon.closing and holds_something(q_fingers, P)
             rec.robot_says_caught = bool(held)

@@ -5,10 +5,11 @@ the thrower's toss, the eyes' joint errors (homing, gear ratio, focal-point
 mounting: ``sim.feg_errors``), the vision boards' latency and overruns, and
 the stack's calibration, made by the thesis's 13-point planar fit (3.3.2) on
 measurements with those errors. It runs the catcher of
-``behaviours.catching`` until 0.6 s after the close command and judges the
-outcome from the contact physics: a toss is caught when the ball is held
-between the fingers (in contact with both at once) and moves with the hand
-0.5 s after the close command, off the floor. Every miss gets a mode
+``behaviours.catching`` until the verdict, 0.5 s after the close command, and
+judges the outcome from the contact physics of the 0.1 s before it
+(``GraspJudge``): a toss is caught when the ball is held between the fingers
+(in contact with both at once, to the window's end) and moves with the hand,
+off the floor. Every miss gets a mode
 (``MISS_MODES``, decided in this order):
 
 * **judged uncatchable**: the planner gave the toss up (4.4), before or after the close;
@@ -434,7 +435,11 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     watching_every_step = False
     try:
         while not finished():
-            twin.loop.run_until(twin.time + 0.05)
+            log = catcher.log
+            t_next = twin.time + 0.05
+            if log.t_close is not None and twin.time < log.t_close + HELD_AFTER_CLOSE - judge.window:
+                t_next = min(t_next, log.t_close + HELD_AFTER_CLOSE - judge.window)  # the judge's window begins
+            twin.loop.run_until(t_next)
             log = catcher.log
             if watching_every_step and first_hand_contact[0] is not None:
                 twin.loop.remove("contact")
@@ -443,18 +448,18 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
                 twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
                 watching_every_step = True
-            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window:
-                # watch the last stretch before the verdict at every physics step
-                while twin.time < log.t_close + HELD_AFTER_CLOSE:
+            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window - 0.5 * twin.dt:
+                # watch the judge's window, up to the verdict, at every physics step
+                while twin.time < log.t_close + HELD_AFTER_CLOSE - 0.5 * twin.dt:
                     twin.loop.run_until(twin.time + twin.dt)
-                    judge.sample()
+                    judge.sample(twin.time)
                 break
     finally:
         if recorder is not None:
             recorder.close()
             cams.close()
-    held = judge.held()
     log = catcher.log
+    held = log.t_close is not None and judge.held(log.t_close + HELD_AFTER_CLOSE)
     contact = first_hand_contact[0]
     mode = None if held else _miss_mode(catcher, contact.t if contact else None)
     sim_seconds = twin.time
@@ -465,42 +470,67 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
 
 
 class GraspJudge:
-    """Whether the hand holds the ball, decided from the contact physics over
-    the last ``window`` before the verdict (the ball rattles between closed
-    fingers, so one instant is not enough): it was squeezed between the fingers,
-    in contact with both at once in at least ``squeezed_fraction`` of the
-    samples, never touched the floor, and on average moved with the hand.
+    """Whether the hand holds the ball at a verdict time, decided from the contact physics
+    over the ``window`` before it (the ball rattles between closed fingers, so one instant
+    is not enough): the ball was squeezed between the fingers (in contact with both at once
+    in at least ``squeezed_fraction`` of the samples) over the window and again over its
+    last ``end_window``, never touched the floor, and on average moved with the hand (within
+    ``with_hand_speed`` over the window).
+
+    The squeeze is asked of the window's end too: without it a ball squeezed for most of
+    the window that then leaves the hand before the verdict is held (thesis toss 327196092
+    of campaign seed 1: squeezed in 124 of the window's 200 steps, in none of the last 40,
+    and leaving at 1.1-1.6 m/s at the verdict). The speed is not: a ball still settling in
+    the fingers slides at up to ~0.7 m/s over 20 ms and is held for good (thesis toss
+    2272943424 of campaign seed 5, held 0.7 and 1.0 s after the close).
 
     Touching each finger at some time is not enough: a ball carried against one
     finger's side, with both fingers closed past it, touches the other in passing
     (once in 64 samples, seen in a game; a held ball is squeezed in 99-100 % of
-    them, measured over 150 campaign tosses)."""
+    them, measured over 150 campaign tosses).
+
+    Feed it ``sample(t)`` at every physics step over at least the window; ``held(t)``
+    looks only at the samples of the window that ends at ``t``."""
 
     window = 0.1  # s
+    end_window = 0.02  # s
     squeezed_fraction = 0.5
+    with_hand_speed = 0.3  # m/s, the mean of the ball's velocity relative to the grasp centre
 
     def __init__(self, twin: Twin, f1: set[int], f2: set[int], centre: int):
         self.twin, self.f1, self.f2, self.centre = twin, f1, f2, centre
         self.floor = {mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")}
-        self.squeezed = 0
-        self.on_floor = False
+        self.t: list[float] = []
+        self.squeezed: list[bool] = []
+        self.on_floor: list[bool] = []
         self.v_rel: list[np.ndarray] = []
 
-    def sample(self) -> None:
+    def sample(self, t: float) -> None:
+        """The contacts and the ball's velocity relative to the hand at time ``t`` (s), now."""
         tw = self.twin
         c = _ball_contacts(tw, self.f1 | self.f2)
-        self.squeezed += bool(c & self.f1) and bool(c & self.f2)
-        self.on_floor |= bool(_ball_contacts(tw, self.floor))
+        self.t.append(float(t))
+        self.squeezed.append(bool(c & self.f1) and bool(c & self.f2))
+        self.on_floor.append(bool(_ball_contacts(tw, self.floor)))
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(tw.model, tw.data, mujoco.mjtObj.mjOBJ_SITE, self.centre, vel, 0)
         self.v_rel.append(tw.ball_velocity() - vel[3:])
 
-    def held(self) -> bool:
-        if not self.v_rel:
+    def _squeezed(self, first: int, last: int) -> bool:
+        """Squeezed in at least ``squeezed_fraction`` of samples first..last-1 (and there are some)."""
+        n = last - first
+        return n > 0 and sum(self.squeezed[first:last]) >= self.squeezed_fraction * n
+
+    def held(self, t_verdict: float) -> bool:
+        """Held over the window that ends at ``t_verdict`` (s), squeezed at that window's end too."""
+        eps = 1e-9  # sample times are sums of physics steps
+        t = np.asarray(self.t)
+        last = int(np.searchsorted(t, t_verdict + eps, side="right"))
+        first = int(np.searchsorted(t, t_verdict - self.window + eps, side="right"))
+        end = int(np.searchsorted(t, t_verdict - self.end_window + eps, side="right"))
+        if not (self._squeezed(first, last) and self._squeezed(end, last)) or any(self.on_floor[first:last]):
             return False
-        moves_with_hand = float(np.linalg.norm(np.mean(self.v_rel, axis=0))) < 0.3
-        squeezed = self.squeezed >= self.squeezed_fraction * len(self.v_rel)
-        return squeezed and not self.on_floor and moves_with_hand
+        return float(np.linalg.norm(np.mean(self.v_rel[first:last], axis=0))) < self.with_hand_speed
 
 
 def _miss_mode(catcher: Catcher, first_contact: float | None) -> str:
