@@ -100,6 +100,29 @@ def test_a_low_fast_catch_stops_clear_of_the_foam_and_holds_the_ball():
     assert out[0.2][0] is True and out[0.2][1] > 0.17
 
 
+def test_the_grasp_judge_watches_every_step_of_the_whole_window_up_to_the_verdict(monkeypatch):
+    """The verdict, 0.5 s after the close command, is judged on the 0.1 s before it: 200 physics steps, the
+    last at the verdict itself (before session 35 the watch began where a 50 ms stretch of the run ended,
+    50-95 ms before it)."""
+    import activecatch.experiments.catch as catch
+
+    stamps = []
+    original = catch.GraspJudge.sample
+
+    def sample(self, t):
+        stamps.append(t)
+        original(self, t)
+
+    monkeypatch.setattr(catch.GraspJudge, "sample", sample)
+    rec = simulate_catch(764, "improved", record=False, oracle=True)
+    t_verdict = rec.log.t_close + catch.HELD_AFTER_CLOSE
+    dt = 1.0 / 2000.0
+    assert len(stamps) == round(catch.GraspJudge.window / dt)
+    assert stamps[-1] == pytest.approx(t_verdict, abs=1e-9)
+    assert np.allclose(np.diff(stamps), dt, atol=1e-9)
+    assert rec.sim_seconds == pytest.approx(t_verdict, abs=1e-9)
+
+
 def test_replans_toward_a_fixed_catch_point_keep_their_alpha():
     """Toss seed 764 with the true flight: the catch point never moves, so every 60 Hz re-plan should
     find the path it is already on. Planned from the last tick's state (5 ms old) each re-plan lost

@@ -203,7 +203,24 @@ def test_the_judge_wants_the_ball_held_at_the_windows_end(monkeypatch):
     for k in range(1, 2 * n + 1):
         judge.sample(k * tw.dt)
     assert not judge.held(n * tw.dt)  # squeezed in 80 % of the window, but not at its end
-    assert judge.held(2 * n * tw.dt)  # the next window: squeezed throughout
+    assert judge.held(2 * n * tw.dt)  # the next window: squeezed throughout, what came before it not counted
+
+
+def test_the_judge_wants_the_ball_off_the_floor_in_its_window(monkeypatch):
+    """A ball that touched the floor in the window is not held; a touch before the window does not count."""
+    import activecatch.experiments.catch as catch
+
+    tw = _game().twin
+    judge = _judge(tw)
+    fingers = judge.f1 | judge.f2
+    n = round(judge.window / tw.dt)
+    on_floor = iter([True] + [False] * (2 * n - 1))  # the floor touched at the first sample only
+    monkeypatch.setattr(catch, "_ball_contacts",
+                        lambda twin, geoms: fingers if geoms == fingers else ({1} if next(on_floor) else set()))
+    for k in range(1, 2 * n + 1):
+        judge.sample(k * tw.dt)
+    assert not judge.held(n * tw.dt)
+    assert judge.held(2 * n * tw.dt)
 
 
 @pytest.mark.parametrize("dy, set_down", [(0.025, True), (0.0, False)])

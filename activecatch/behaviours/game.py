@@ -1036,7 +1036,9 @@ class CatchGame:
             judge = ctx.get("judge")
             if log.t_close is not None:
                 t_verdict = log.t_close + 0.5  # experiments.catch.HELD_AFTER_CLOSE
-                if judge is not None and t >= t_verdict - judge.window and not ctx.get("judging"):
+                # sampled from the close on: this poll runs every 20 ms, and the judge takes
+                # the samples of its own window (its last 0.1 s before the verdict)
+                if judge is not None and not ctx.get("judging"):
                     ctx["judging"] = True
                     self._watch_fns.append(judge.sample)
                 if t < t_verdict + 0.05:

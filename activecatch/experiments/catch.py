@@ -7,9 +7,9 @@ the stack's calibration, made by the thesis's 13-point planar fit (3.3.2) on
 measurements with those errors. It runs the catcher of
 ``behaviours.catching`` until the verdict, 0.5 s after the close command, and
 judges the outcome from the contact physics of the 0.1 s before it
-(``GraspJudge``): a toss is caught when the ball is held between the fingers
-(in contact with both at once, to the window's end) and moves with the hand,
-off the floor. Every miss gets a mode
+(``GraspJudge``): a toss is caught when the ball is squeezed between the
+fingers (in contact with both at once) over most of that window and of its
+last 20 ms, moves with the hand, and stays off the floor. Every miss gets a mode
 (``MISS_MODES``, decided in this order):
 
 * **judged uncatchable**: the planner gave the toss up (4.4), before or after the close;
@@ -415,9 +415,10 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     t_end_max = toss.t_release + 2.5
 
     def finished() -> bool:
+        """The run's end without a close command (with one, the verdict ends it, below)."""
         log = catcher.log
         if log.t_close is not None:
-            return twin.time >= log.t_close + HELD_AFTER_CLOSE + 0.1
+            return False
         if catcher.phase == "home":
             return twin.time >= (log.t_uncatchable or 0) + 0.3
         return twin.time >= t_end_max
@@ -434,12 +435,13 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
     judge = GraspJudge(twin, f1, f2, centre)
     watching_every_step = False
     try:
+        loop = twin.loop  # its time counts ticks: exact where MuJoCo's sum of steps drifts
         while not finished():
             log = catcher.log
-            t_next = twin.time + 0.05
-            if log.t_close is not None and twin.time < log.t_close + HELD_AFTER_CLOSE - judge.window:
+            t_next = loop.time + 0.05
+            if log.t_close is not None:
                 t_next = min(t_next, log.t_close + HELD_AFTER_CLOSE - judge.window)  # the judge's window begins
-            twin.loop.run_until(t_next)
+            loop.run_until(t_next)
             log = catcher.log
             if watching_every_step and first_hand_contact[0] is not None:
                 twin.loop.remove("contact")
@@ -448,11 +450,11 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
                 # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
                 twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
                 watching_every_step = True
-            if log.t_close is not None and twin.time >= log.t_close + HELD_AFTER_CLOSE - judge.window - 0.5 * twin.dt:
+            if log.t_close is not None and loop.time >= log.t_close + HELD_AFTER_CLOSE - judge.window - 0.5 * twin.dt:
                 # watch the judge's window, up to the verdict, at every physics step
-                while twin.time < log.t_close + HELD_AFTER_CLOSE - 0.5 * twin.dt:
-                    twin.loop.run_until(twin.time + twin.dt)
-                    judge.sample(twin.time)
+                while loop.time < log.t_close + HELD_AFTER_CLOSE - 0.5 * twin.dt:
+                    loop.step()
+                    judge.sample(loop.time)
                 break
     finally:
         if recorder is not None:
@@ -474,8 +476,8 @@ class GraspJudge:
     over the ``window`` before it (the ball rattles between closed fingers, so one instant
     is not enough): the ball was squeezed between the fingers (in contact with both at once
     in at least ``squeezed_fraction`` of the samples) over the window and again over its
-    last ``end_window``, never touched the floor, and on average moved with the hand (within
-    ``with_hand_speed`` over the window).
+    last ``end_window``, did not touch the floor in the window, and on average moved with the
+    hand (within ``with_hand_speed`` over the window).
 
     The squeeze is asked of the window's end too: without it a ball squeezed for most of
     the window that then leaves the hand before the verdict is held (thesis toss 327196092
@@ -489,7 +491,8 @@ class GraspJudge:
     (once in 64 samples, seen in a game; a held ball is squeezed in 99-100 % of
     them, measured over 150 campaign tosses).
 
-    Feed it ``sample(t)`` at every physics step over at least the window; ``held(t)``
+    Feed it ``sample(t)`` at a steady rate over at least the window (``simulate_catch``: at
+    every physics step, 200 samples; the game: at its 400 Hz watch block, 40); ``held(t)``
     looks only at the samples of the window that ends at ``t``."""
 
     window = 0.1  # s
@@ -506,7 +509,9 @@ class GraspJudge:
         self.v_rel: list[np.ndarray] = []
 
     def sample(self, t: float) -> None:
-        """The contacts and the ball's velocity relative to the hand at time ``t`` (s), now."""
+        """The contacts and the ball's velocity relative to the hand now, stamped ``t`` (s). The
+        contacts and the hand's velocity are those MuJoCo computed for the last step, the ball's
+        velocity its present one: a step's lag, immaterial against a 0.1 s window."""
         tw = self.twin
         c = _ball_contacts(tw, self.f1 | self.f2)
         self.t.append(float(t))
