@@ -292,8 +292,23 @@ class EyeSystem:
         dt = t - tc
         if abs(dt) > self.params.max_carry_s:
             return None
-        _, v, a = cam.tracker.estimate(tc)
-        return cam.measured[tc] + v * dt + 0.5 * a * dt * dt
+        return self._integrated(cam, tc, cam.measured[tc], dt)
+
+    @staticmethod
+    def _integrated(cam: _Camera, t_from: float, z: np.ndarray, dt: float) -> np.ndarray:
+        """Camera ``cam``'s measurement ``z`` of time ``t_from`` carried ``dt`` on with its tracker's
+        velocity and acceleration there (4.2.2)."""
+        _, v, a = cam.tracker.estimate(t_from)
+        return z + v * dt + 0.5 * a * dt * dt
+
+    def _emit(self, t: float, q: np.ndarray, carried: bool, sets_last_point: bool) -> None:
+        """A stereo sample; where ``sets_last_point`` and ``reacquire``, its triangulated point is
+        the one a lost camera is aimed along (``_follow_other``) or both are aimed at (``_relook``)."""
+        self._samples.append(StereoSample(t, q, carried))
+        if self.params.reacquire and sets_last_point:
+            r = stereo.triangulate(q, self.half_baseline)
+            if r.valid:
+                self._last_p_feg = r.p
 
     def _pair(self) -> None:
         """Emit stereo samples, in time order, for every field both cameras
@@ -313,13 +328,8 @@ class EyeSystem:
                     self._paired_until = t
                     continue
                 z1, z2, carried = (z, z2, True) if z1 is None else (z1, z, True)
-            q = np.concatenate([z1, z2])
-            self._samples.append(StereoSample(t, q, carried))
             self._paired_until = t
-            if self.params.reacquire and not carried:
-                r = stereo.triangulate(q, self.half_baseline)
-                if r.valid:
-                    self._last_p_feg = r.p
+            self._emit(t, np.concatenate([z1, z2]), carried, sets_last_point=not carried)
 
     def _pair_on_arrival(self, cam: _Camera, t_image: float, z: np.ndarray) -> None:
         """The thesis's pairing (4.2.2, stamps "arrival"): once both cameras have new
@@ -339,15 +349,10 @@ class EyeSystem:
             return
         carried = dt != 0.0 and other.tracker.has_track
         if carried:
-            _, v, a = other.tracker.estimate(t_other)
-            z_other = z_other + v * dt + 0.5 * a * dt * dt
+            z_other = self._integrated(other, t_other, z_other, dt)
         cam.fresh = other.fresh = None
         q = np.concatenate([z, z_other] if cam.index == 1 else [z_other, z])
-        self._samples.append(StereoSample(t_image, q, carried))
-        if self.params.reacquire:
-            r = stereo.triangulate(q, self.half_baseline)
-            if r.valid:
-                self._last_p_feg = r.p
+        self._emit(t_image, q, carried, sets_last_point=True)  # (nearly every sample here is carried)
 
     def _follow_other(self, k: int, t: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Joint angles (and rates) that put camera k on the point of the other

@@ -107,6 +107,10 @@ from activecatch.kinematics import wam as wam_kin
 from activecatch.kinematics.wam_ik import position_ik
 from activecatch.sim.thrower import ShiftedThrowerActor, Toss, drag_constant, fly_with_drag
 
+#: When a catch is judged, after the close command (s): the issue's "held 0.5 s after closing", as
+#: ``experiments.catch.HELD_AFTER_CLOSE`` judges a campaign's tosses.
+VERDICT_AFTER_CLOSE_S = 0.5
+
 #: The kinds of a stuck round's cause (summary.json's ``stuck_by_kind``).
 CAUSE_KINDS = ("out of reach", "in a bin", "not found", "pick-up failed", "time-out", "other")
 
@@ -1035,7 +1039,7 @@ class CatchGame:
             log = c.log
             judge = ctx.get("judge")
             if log.t_close is not None:
-                t_verdict = log.t_close + 0.5  # experiments.catch.HELD_AFTER_CLOSE
+                t_verdict = log.t_close + VERDICT_AFTER_CLOSE_S
                 # sampled from the close on: this poll runs every 20 ms, and the judge takes
                 # the samples of its own window (its last 0.1 s before the verdict)
                 if judge is not None and not ctx.get("judging"):
@@ -1054,7 +1058,7 @@ class CatchGame:
             judge = ctx.get("judge")
             self._watch_fns.clear()
             log = ctx["catcher"].log
-            rec.caught = judge is not None and log.t_close is not None and bool(judge.held(log.t_close + 0.5))
+            rec.caught = judge is not None and log.t_close is not None and bool(judge.held(log.t_close + VERDICT_AFTER_CLOSE_S))
             q_fingers = tw.hand.read().q[1:]
             held = ctx["catcher"].talon.closing and holds_something(q_fingers, P)
             rec.robot_says_caught = bool(held)

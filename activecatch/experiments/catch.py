@@ -444,15 +444,16 @@ def simulate_catch(seed: int, policy: str = "thesis", record: bool = True, video
             loop.run_until(t_next)
             log = catcher.log
             if watching_every_step and first_hand_contact[0] is not None:
-                twin.loop.remove("contact")
+                loop.remove("contact")
                 watching_every_step = False
             elif log.t_close is not None and first_hand_contact[0] is None and not watching_every_step:
                 # the catch is near (the Talon needs ~0.33 s to close, 4.6): watch at every step
-                twin.loop.add_block("contact", 1.0 / twin.dt, watch_contact)
+                loop.add_block("contact", 1.0 / twin.dt, watch_contact)
                 watching_every_step = True
-            if log.t_close is not None and loop.time >= log.t_close + HELD_AFTER_CLOSE - judge.window - 0.5 * twin.dt:
+            t_verdict = None if log.t_close is None else log.t_close + HELD_AFTER_CLOSE
+            if t_verdict is not None and loop.time >= t_verdict - judge.window - 0.5 * twin.dt:
                 # watch the judge's window, up to the verdict, at every physics step
-                while loop.time < log.t_close + HELD_AFTER_CLOSE - 0.5 * twin.dt:
+                while loop.time < t_verdict - 0.5 * twin.dt:
                     loop.step()
                     judge.sample(loop.time)
                 break
